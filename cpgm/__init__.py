@@ -1,0 +1,110 @@
+"""cpgm: collision probability grid maps and the improved A* for mobile robots.
+
+The method of "Map Construction and Path Planning Method for Mobile Robots Based
+on Collision Probability Model" (MDPI, 2023): build a CPGM from an occupancy grid
+and the robot's size, then plan on it with step cost ``mu1 * length + mu2 * P``.
+
+>>> import cpgm
+>>> occupancy = cpgm.OccupancyMap.from_grid([[0, 0, 0, 0],
+...                                          [0, 0, 1, 0],
+...                                          [0, 0, 0, 0]], resolution=0.5)
+>>> costmap = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(0.25))
+>>> result = cpgm.plan(costmap, (0, 0), (2, 3))
+>>> result.cells.tolist()
+[[0, 0], [1, 0], [2, 1], [2, 2], [2, 3]]
+
+This package depends on numpy and numba only (Pillow and PyYAML when a ROS map
+file is read); the service around it lives in ``service``.
+"""
+
+from __future__ import annotations
+
+from cpgm import _kernels
+from cpgm.costmap import (
+    ZONE_CODES,
+    ZONE_NAMES,
+    Cpgm,
+    CpgmMode,
+    CpgmParams,
+    build_cpgm,
+    make_cpgm_id,
+)
+from cpgm.errors import (
+    CellBlocked,
+    CpgmError,
+    ExpansionLimit,
+    GoalBlocked,
+    GoalOutOfBounds,
+    InvalidInput,
+    NoPath,
+    OutOfBounds,
+    PlanningError,
+    SearchLimit,
+    StartBlocked,
+    StartOutOfBounds,
+    Timeout,
+)
+from cpgm.grid import OccupancyMap, Pose2D, UnknownPolicy
+from cpgm.mapfiles import Scenario, read_movingai, read_movingai_scenarios, read_ros_map
+from cpgm.planner import (
+    MOTIONS,
+    Heuristic,
+    PathMetrics,
+    PlannerParams,
+    PlanResult,
+    SearchWorkspace,
+    plan,
+    plan_world,
+)
+from cpgm.robot import Robot
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "MOTIONS",
+    "ZONE_CODES",
+    "ZONE_NAMES",
+    "CellBlocked",
+    "Cpgm",
+    "CpgmError",
+    "CpgmMode",
+    "CpgmParams",
+    "ExpansionLimit",
+    "GoalBlocked",
+    "GoalOutOfBounds",
+    "Heuristic",
+    "InvalidInput",
+    "NoPath",
+    "OccupancyMap",
+    "OutOfBounds",
+    "PathMetrics",
+    "PlanResult",
+    "PlannerParams",
+    "PlanningError",
+    "Pose2D",
+    "Robot",
+    "Scenario",
+    "SearchLimit",
+    "SearchWorkspace",
+    "StartBlocked",
+    "StartOutOfBounds",
+    "Timeout",
+    "UnknownPolicy",
+    "__version__",
+    "build_cpgm",
+    "make_cpgm_id",
+    "plan",
+    "plan_world",
+    "read_movingai",
+    "read_movingai_scenarios",
+    "read_ros_map",
+    "warmup",
+]
+
+
+def warmup() -> None:
+    """Compile, or load from numba's on-disk cache, every kernel the planner uses.
+
+    Call it before reporting readiness: afterwards no call pays compilation.
+    """
+    _kernels.warmup()

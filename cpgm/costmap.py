@@ -1,0 +1,261 @@
+"""The collision probability grid map (CPGM): zones and collision probabilities.
+
+Zones (SPEC section 1), with ``D`` the distance from a cell's centre to the
+centre of the nearest blocked cell and ``Rw`` the circumscribed radius:
+
+==== ======== =====================================  ========
+code name     rule                                   passable
+==== ======== =====================================  ========
+4    obstacle occupied (or unknown as obstacle)      no
+3    fatal    D <= Rw                                no
+2    danger   Rw < D <= danger_factor * Rw           yes
+1    caution  danger_factor * Rw < D <= safe_factor * Rw  yes
+0    safe     D > safe_factor * Rw                   yes
+==== ======== =====================================  ========
+
+Boundaries are decided on squared distances in cell units with a relative
+tolerance of 1e-9, so that a cell at exactly ``D = Rw`` is fatal at any
+resolution despite rounding in ``Rw / resolution``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import struct
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Literal, TypeAlias
+
+import numpy as np
+import numpy.typing as npt
+
+from cpgm import _kernels
+from cpgm.errors import InvalidInput
+from cpgm.grid import OccupancyMap
+from cpgm.robot import Robot
+
+__all__ = [
+    "ZONE_CODES",
+    "ZONE_NAMES",
+    "Cpgm",
+    "CpgmMode",
+    "CpgmParams",
+    "build_cpgm",
+    "make_cpgm_id",
+]
+
+CpgmMode: TypeAlias = Literal["exponential", "zoned"]
+
+ZONE_NAMES: tuple[str, ...] = ("safe", "caution", "danger", "fatal", "obstacle")
+"""Zone name by code: ``ZONE_NAMES[code]``."""
+ZONE_CODES: dict[str, int] = {name: code for code, name in enumerate(ZONE_NAMES)}
+
+BOUNDARY_TOLERANCE = 1e-9
+_CPGM_ID_MAGIC = b"cpgm.cpgm.v1\x00"
+
+
+@dataclass(frozen=True, slots=True)
+class CpgmParams:
+    """How probabilities are assigned.
+
+    Attributes
+    ----------
+    mode : {"exponential", "zoned"}
+        ``exponential`` (paper, formula 4): ``P = exp(-decay * (D - Ri))`` in the
+        danger and caution zones, 0 in the safe zone. ``zoned`` (the paper's
+        experiments): ``P = zone_values[i]`` for danger, caution, safe.
+    danger_factor : float
+        ``beta``: the danger zone ends at ``danger_factor * Rw``. ``>= 1``.
+    safe_factor : float
+        The caution zone ends at ``safe_factor * Rw``. ``>= danger_factor``.
+    decay : float or None
+        Exponential decay rate [1/m]; ``None`` means ``1 / resolution``, so that
+        the exponent counts cells as the paper does.
+    zone_values : (float, float, float)
+        Zoned-mode probabilities of danger, caution and safe cells, each in [0, 1].
+    """
+
+    mode: CpgmMode = "exponential"
+    danger_factor: float = 1.5
+    safe_factor: float = 2.0
+    decay: float | None = None
+    zone_values: tuple[float, float, float] = (0.8, 0.5, 0.3)
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("exponential", "zoned"):
+            raise InvalidInput('mode must be "exponential" or "zoned"', mode=self.mode)
+        danger, safe = float(self.danger_factor), float(self.safe_factor)
+        if not (math.isfinite(danger) and math.isfinite(safe) and 1.0 <= danger <= safe):
+            raise InvalidInput(
+                "factors must satisfy 1 <= danger_factor <= safe_factor",
+                danger_factor=danger,
+                safe_factor=safe,
+            )
+        if self.decay is not None and not (math.isfinite(self.decay) and self.decay > 0.0):
+            raise InvalidInput("decay must be a finite number > 0 [1/m]", decay=self.decay)
+        values = tuple(float(v) for v in self.zone_values)
+        if len(values) != 3 or not all(math.isfinite(v) and 0.0 <= v <= 1.0 for v in values):
+            raise InvalidInput(
+                "zone_values must be three probabilities [danger, caution, safe] in [0, 1]",
+                zone_values=list(values),
+            )
+        object.__setattr__(self, "danger_factor", danger)
+        object.__setattr__(self, "safe_factor", safe)
+        object.__setattr__(self, "zone_values", values)
+
+    def decay_for(self, resolution: float) -> float:
+        """The decay rate [1/m] used on a map of this ``resolution`` [m]."""
+        return 1.0 / resolution if self.decay is None else float(self.decay)
+
+
+def make_cpgm_id(map_id: str, resolution: float, robot: Robot, params: CpgmParams) -> str:
+    """SHA-256 hex identifying a CPGM: the map, the robot radii and the parameters.
+
+    Parameters that cannot change the layers are hashed as zeros (the decay in
+    zoned mode, the zone values in exponential mode), so equal layers share an id.
+    """
+    exponential = params.mode == "exponential"
+    decay = params.decay_for(resolution) if exponential else 0.0
+    values = (0.0, 0.0, 0.0) if exponential else params.zone_values
+    digest = hashlib.sha256(_CPGM_ID_MAGIC)
+    digest.update(map_id.encode("ascii"))
+    digest.update(
+        struct.pack(
+            "<ddBdddddd",
+            robot.inscribed_radius,
+            robot.circumscribed_radius,
+            0 if exponential else 1,
+            params.danger_factor,
+            params.safe_factor,
+            decay,
+            *values,
+        )
+    )
+    return digest.hexdigest()
+
+
+@dataclass(frozen=True, eq=False)
+class Cpgm:
+    """A collision probability grid map built by :func:`build_cpgm`.
+
+    Attributes
+    ----------
+    map, robot, params
+        What it was built from.
+    probability : ndarray of float32, shape (H, W)
+        Collision probability; 1 in zones obstacle and fatal.
+    zone : ndarray of uint8, shape (H, W)
+        Zone codes, see :data:`ZONE_NAMES`.
+    distance_m : ndarray of float32, shape (H, W)
+        ``D`` [m] where ``D <= safe_factor * Rw`` (the look radius); ``inf``
+        beyond, where the cell is safe and its exact distance was not needed.
+    build_ms : float
+        Time the build took [ms].
+    """
+
+    map: OccupancyMap
+    robot: Robot
+    params: CpgmParams
+    probability: npt.NDArray[np.float32]
+    zone: npt.NDArray[np.uint8]
+    distance_m: npt.NDArray[np.float32]
+    build_ms: float
+    search_costs: npt.NDArray[np.float32] = field(repr=False)
+    """Padded ``(H + 2, W + 2)`` copy of ``probability`` with ``inf`` where not passable."""
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.map.shape
+
+    @property
+    def decay(self) -> float:
+        """Decay rate used [1/m]."""
+        return self.params.decay_for(self.map.resolution)
+
+    @cached_property
+    def blocked(self) -> npt.NDArray[np.bool_]:
+        """Cells that are not passable: zones obstacle and fatal."""
+        blocked = self.zone >= ZONE_CODES["fatal"]
+        blocked.setflags(write=False)
+        return blocked
+
+    @cached_property
+    def cpgm_id(self) -> str:
+        return make_cpgm_id(self.map.map_id, self.map.resolution, self.robot, self.params)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the layers (the map itself not included)."""
+        return int(
+            self.probability.nbytes
+            + self.zone.nbytes
+            + self.distance_m.nbytes
+            + self.search_costs.nbytes
+            + self.zone.size  # the blocked mask, once computed
+        )
+
+    def zone_counts(self) -> dict[str, int]:
+        """Number of cells in each zone, by name."""
+        counts = np.bincount(self.zone.reshape(-1), minlength=len(ZONE_NAMES))
+        return {name: int(counts[code]) for code, name in enumerate(ZONE_NAMES)}
+
+    def zone_of(self, row: int, col: int) -> str:
+        """Zone name of cell ``[row, col]``."""
+        return ZONE_NAMES[int(self.zone[row, col])]
+
+
+def zone_thresholds(robot: Robot, params: CpgmParams, resolution: float) -> npt.NDArray[np.float64]:
+    """Squared upper limits [cells^2] of zones fatal, danger, caution, tolerance included."""
+    rw_cells = robot.circumscribed_radius / resolution
+    factors = np.array([1.0, params.danger_factor, params.safe_factor])
+    return np.asarray((factors * rw_cells) ** 2 * (1.0 + BOUNDARY_TOLERANCE), dtype=np.float64)
+
+
+def build_cpgm(occupancy: OccupancyMap, robot: Robot, params: CpgmParams | None = None) -> Cpgm:
+    """Build the collision probability grid map of ``occupancy`` for ``robot``.
+
+    The distance computation only looks as far as ``safe_factor * Rw``: cells
+    farther from every obstacle are safe, and their distance is reported as inf.
+
+    Examples
+    --------
+    >>> m = OccupancyMap.from_grid([[0, 0, 0, 0, 0, 1]], resolution=1.0)
+    >>> c = build_cpgm(m, Robot.circle(2.0), CpgmParams(mode="zoned"))
+    >>> c.zone.tolist()  # D = 5, 4, 3, 2, 1, 0 cells
+    [[0, 1, 2, 3, 3, 4]]
+    >>> [round(p, 3) for p in c.probability[0].tolist()]
+    [0.3, 0.5, 0.8, 1.0, 1.0, 1.0]
+    """
+    params = params or CpgmParams()
+    started = time.perf_counter()
+    height, width = occupancy.shape
+    resolution = occupancy.resolution
+    thresholds = zone_thresholds(robot, params, resolution)
+    # Beyond H + W cells every obstacle of the map is in reach anyway.
+    reach = height + width
+    look2 = float(thresholds[2])
+    window = reach if look2 >= reach * reach else min(math.isqrt(math.floor(look2)), reach)
+    zone = np.empty((height, width), np.uint8)
+    probability = np.empty((height, width), np.float32)
+    distance = np.empty((height, width), np.float32)
+    search = np.empty((height + 2, width + 2), np.float32)
+    _kernels.build_layers(
+        occupancy.blocked,
+        window,
+        thresholds,
+        params.mode == "exponential",
+        params.decay_for(resolution) * resolution,
+        robot.inscribed_radius / resolution,
+        np.asarray(params.zone_values, dtype=np.float64),
+        resolution,
+        zone,
+        probability,
+        distance,
+        search,
+    )
+    for layer in (zone, probability, distance, search):
+        layer.setflags(write=False)
+    build_ms = (time.perf_counter() - started) * 1e3
+    return Cpgm(occupancy, robot, params, probability, zone, distance, build_ms, search)

@@ -1,0 +1,324 @@
+"""Occupancy maps: cell values, world/cell coordinates and the canonical ``map_id``.
+
+Cells are ``[row, col]`` with row 0 first; ``origin`` is the world pose of the
+outer corner of cell ``[0, 0]``, as in ROS ``nav_msgs/OccupancyGrid``. Row ``r``
+therefore spans ``y`` in ``[origin.y + r * res, origin.y + (r + 1) * res)`` in
+the map frame: row 0 is the bottom row when the map is drawn with y up.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import struct
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Literal, TypeAlias
+
+import numpy as np
+import numpy.typing as npt
+
+from cpgm.errors import InvalidInput
+
+__all__ = [
+    "FREE",
+    "OCCUPIED",
+    "UNKNOWN",
+    "OccupancyMap",
+    "Pose2D",
+    "UnknownPolicy",
+]
+
+FREE = 0
+OCCUPIED = 1
+UNKNOWN = -1
+
+UnknownPolicy: TypeAlias = Literal["obstacle", "free"]
+OriginLike: TypeAlias = "Pose2D | Sequence[float]"
+
+_UNKNOWN_CODES: dict[str, int] = {"obstacle": 1, "free": 0}
+_MAP_ID_MAGIC = b"cpgm.map.v1\x00"
+# A world coordinate within this many cells of a cell edge is snapped onto the
+# edge, so that 0.15 m at 0.05 m/cell lands in cell 3 as the exact value does.
+_EDGE_SNAP_CELLS = 1e-9
+
+
+@dataclass(frozen=True, slots=True)
+class Pose2D:
+    """A planar pose: position [m] and heading ``yaw`` [rad], counter-clockwise."""
+
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+
+    @classmethod
+    def coerce(cls, value: OriginLike) -> Pose2D:
+        """Accept a ``Pose2D`` or an ``(x, y)`` / ``(x, y, yaw)`` sequence."""
+        if isinstance(value, Pose2D):
+            pose = value
+        else:
+            numbers = [float(v) for v in value]
+            if len(numbers) not in (2, 3):
+                raise InvalidInput("origin must be (x, y) or (x, y, yaw)", origin=numbers)
+            pose = cls(*numbers)
+        if not all(math.isfinite(v) for v in (pose.x, pose.y, pose.yaw)):
+            raise InvalidInput("origin must be finite", origin=[pose.x, pose.y, pose.yaw])
+        # Adding 0.0 turns -0.0 into 0.0, so the two spellings hash alike.
+        return cls(pose.x + 0.0, pose.y + 0.0, pose.yaw + 0.0)
+
+
+def _check_resolution(resolution: float) -> float:
+    resolution = float(resolution)
+    if not (math.isfinite(resolution) and resolution > 0.0):
+        raise InvalidInput("resolution must be a finite number > 0 [m]", resolution=resolution)
+    return resolution
+
+
+def _check_unknown(unknown: str) -> UnknownPolicy:
+    if unknown not in _UNKNOWN_CODES:
+        raise InvalidInput('unknown must be "obstacle" or "free"', unknown=unknown)
+    return "obstacle" if unknown == "obstacle" else "free"
+
+
+def _snap_floor(value: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
+    nearest = np.round(value)
+    snapped = np.where(np.abs(value - nearest) <= _EDGE_SNAP_CELLS, nearest, value)
+    return np.floor(snapped).astype(np.int64)
+
+
+class OccupancyMap:
+    """An occupancy grid with its resolution and origin.
+
+    Parameters
+    ----------
+    cells : ndarray of int8, shape (H, W)
+        0 free, 1 occupied, -1 unknown. The array is copied and made read-only.
+    resolution : float
+        Cell edge [m].
+    origin : Pose2D or (x, y[, yaw])
+        World pose of the outer corner of cell ``[0, 0]``.
+    unknown : {"obstacle", "free"}
+        How unknown cells are treated.
+
+    Use :meth:`from_grid` or :meth:`from_ros` rather than the constructor: they
+    validate values given in the two wire conventions.
+
+    Examples
+    --------
+    >>> m = OccupancyMap.from_grid([[0, 0, 1], [0, 0, 0]], resolution=0.05)
+    >>> m.shape
+    (2, 3)
+    >>> m.cell_center(1, 2)
+    (0.125, 0.07500000000000001)
+    >>> m.world_to_cell(0.125, 0.075)
+    (1, 2)
+    """
+
+    def __init__(
+        self,
+        cells: npt.NDArray[np.int8],
+        resolution: float = 1.0,
+        origin: OriginLike = (0.0, 0.0, 0.0),
+        unknown: UnknownPolicy = "obstacle",
+    ) -> None:
+        cells = np.array(cells, dtype=np.int8, order="C", copy=True)
+        if cells.ndim != 2 or cells.shape[0] == 0 or cells.shape[1] == 0:
+            raise InvalidInput("a map needs at least one row and one column", shape=cells.shape)
+        cells.setflags(write=False)
+        self.cells: npt.NDArray[np.int8] = cells
+        self.resolution: float = _check_resolution(resolution)
+        self.origin: Pose2D = Pose2D.coerce(origin)
+        self.unknown: UnknownPolicy = _check_unknown(unknown)
+
+    # ----------------------------------------------------------------- factories
+    @classmethod
+    def from_grid(
+        cls,
+        grid: npt.ArrayLike,
+        resolution: float = 1.0,
+        origin: OriginLike = (0.0, 0.0, 0.0),
+        unknown: UnknownPolicy = "obstacle",
+    ) -> OccupancyMap:
+        """Build a map from the paper's obstacle grid: 0 free, 1 occupied, -1 unknown.
+
+        ``grid[row][col]``; any other value, a ragged grid or a non-integer value
+        raises :class:`~cpgm.errors.InvalidInput`.
+        """
+        try:
+            array = np.asarray(grid)
+        except ValueError as exc:
+            raise InvalidInput("grid rows must all have the same length") from exc
+        if array.dtype == object:
+            raise InvalidInput("grid rows must all have the same length")
+        if array.ndim != 2:
+            raise InvalidInput("grid must be a 2-D array of rows", ndim=array.ndim)
+        if array.dtype.kind not in "biuf":
+            raise InvalidInput("grid values must be numbers", dtype=str(array.dtype))
+        valid = (array == FREE) | (array == OCCUPIED) | (array == UNKNOWN)
+        if not bool(np.all(valid)):
+            row, col = np.argwhere(~valid)[0]
+            raise InvalidInput(
+                "grid values must be 0 (free), 1 (occupied) or -1 (unknown)",
+                cell=[int(row), int(col)],
+                value=array[row, col].item(),
+            )
+        return cls(array.astype(np.int8), resolution, origin, unknown)
+
+    @classmethod
+    def from_ros(
+        cls,
+        data: bytes | bytearray | memoryview | npt.ArrayLike,
+        width: int,
+        height: int,
+        resolution: float,
+        origin: OriginLike = (0.0, 0.0, 0.0),
+        occupied_threshold: int = 65,
+        unknown: UnknownPolicy = "obstacle",
+    ) -> OccupancyMap:
+        """Build a map from ROS ``nav_msgs/OccupancyGrid`` values.
+
+        ``data`` is row-major int8 (a sequence, an array or the raw bytes): -1
+        unknown, a value ``>= occupied_threshold`` occupied, anything else in
+        ``[0, 100]`` free. Values outside ``[-1, 100]`` are rejected.
+        """
+        width, height = int(width), int(height)
+        if width <= 0 or height <= 0:
+            raise InvalidInput("width and height must be > 0", width=width, height=height)
+        if not 0 <= int(occupied_threshold) <= 100:
+            raise InvalidInput(
+                "occupied_threshold must be in [0, 100]", occupied_threshold=occupied_threshold
+            )
+        if isinstance(data, bytes | bytearray | memoryview):
+            values = np.frombuffer(data, dtype=np.int8).astype(np.int16)
+        else:
+            values = np.asarray(data)
+            if values.dtype.kind not in "iub":
+                raise InvalidInput("data values must be integers", dtype=str(values.dtype))
+            values = values.reshape(-1).astype(np.int64)
+        if values.size != width * height:
+            raise InvalidInput(
+                "data length must equal width * height",
+                length=int(values.size),
+                width=width,
+                height=height,
+            )
+        bad = (values < -1) | (values > 100)
+        if bool(np.any(bad)):
+            index = int(np.argmax(bad))
+            raise InvalidInput(
+                "data values must be -1 (unknown) or in [0, 100]",
+                index=index,
+                value=int(values[index]),
+            )
+        cells = np.where(
+            values < 0, UNKNOWN, np.where(values >= occupied_threshold, OCCUPIED, FREE)
+        ).astype(np.int8)
+        return cls(cells.reshape(height, width), resolution, origin, unknown)
+
+    # ---------------------------------------------------------------- properties
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(H, W)``: rows, columns."""
+        return (int(self.cells.shape[0]), int(self.cells.shape[1]))
+
+    @property
+    def height(self) -> int:
+        return self.shape[0]
+
+    @property
+    def width(self) -> int:
+        return self.shape[1]
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by this map's arrays: the cells and the blocked mask, one byte each."""
+        return 2 * int(self.cells.nbytes)
+
+    @cached_property
+    def blocked(self) -> npt.NDArray[np.bool_]:
+        """Cells treated as obstacles: occupied, and unknown when ``unknown == "obstacle"``."""
+        blocked: npt.NDArray[np.bool_] = np.equal(self.cells, OCCUPIED)
+        if self.unknown == "obstacle":
+            blocked |= np.equal(self.cells, UNKNOWN)
+        blocked.setflags(write=False)
+        return blocked
+
+    @cached_property
+    def map_id(self) -> str:
+        """SHA-256 hex of the canonical encoding of the interpreted map.
+
+        The encoding is ``b"cpgm.map.v1\\0"``, then little-endian uint32 H, W,
+        float64 resolution, origin x, y, yaw, one byte for the unknown policy
+        (1 obstacle, 0 free), then the int8 cells in C order. The same map given
+        as a grid or as ROS data therefore gets the same id.
+        """
+        header = struct.pack(
+            "<IIddddB",
+            self.height,
+            self.width,
+            self.resolution,
+            self.origin.x,
+            self.origin.y,
+            self.origin.yaw,
+            _UNKNOWN_CODES[self.unknown],
+        )
+        digest = hashlib.sha256(_MAP_ID_MAGIC)
+        digest.update(header)
+        digest.update(self.cells.data)
+        return digest.hexdigest()
+
+    def counts(self) -> dict[str, int]:
+        """Number of free, occupied and unknown cells."""
+        values, counts = np.unique(self.cells, return_counts=True)
+        found = dict(zip(values.tolist(), counts.tolist(), strict=True))
+        return {
+            "free": found.get(FREE, 0),
+            "occupied": found.get(OCCUPIED, 0),
+            "unknown": found.get(UNKNOWN, 0),
+        }
+
+    # --------------------------------------------------------------- coordinates
+    def contains(self, row: int, col: int) -> bool:
+        """Whether ``[row, col]`` is a cell of this map."""
+        return 0 <= row < self.height and 0 <= col < self.width
+
+    def cells_to_world(self, cells: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """World ``(x, y)`` [m] of the centres of ``cells`` (an ``(N, 2)`` array of row, col)."""
+        rc = np.asarray(cells, dtype=np.float64).reshape(-1, 2)
+        local_x = (rc[:, 1] + 0.5) * self.resolution
+        local_y = (rc[:, 0] + 0.5) * self.resolution
+        yaw = self.origin.yaw
+        if yaw == 0.0:
+            world_x, world_y = local_x, local_y
+        else:
+            cos, sin = math.cos(yaw), math.sin(yaw)
+            world_x = cos * local_x - sin * local_y
+            world_y = sin * local_x + cos * local_y
+        return np.stack([self.origin.x + world_x, self.origin.y + world_y], axis=1)
+
+    def cell_center(self, row: int, col: int) -> tuple[float, float]:
+        """World ``(x, y)`` [m] of the centre of cell ``[row, col]``."""
+        x, y = self.cells_to_world([[row, col]])[0]
+        return (float(x), float(y))
+
+    def world_to_cell(self, x: float, y: float) -> tuple[int, int]:
+        """The ``(row, col)`` of the cell holding world point ``(x, y)`` [m].
+
+        The result may lie outside the grid; check it with :meth:`contains`.
+        """
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise InvalidInput("world coordinates must be finite", x=x, y=y)
+        dx, dy = x - self.origin.x, y - self.origin.y
+        yaw = self.origin.yaw
+        if yaw != 0.0:
+            cos, sin = math.cos(yaw), math.sin(yaw)
+            dx, dy = cos * dx + sin * dy, -sin * dx + cos * dy
+        rc = _snap_floor(np.array([dy, dx]) / self.resolution)
+        return (int(rc[0]), int(rc[1]))
+
+    def __repr__(self) -> str:
+        return (
+            f"OccupancyMap(shape={self.shape}, resolution={self.resolution}, "
+            f"origin={self.origin}, unknown={self.unknown!r})"
+        )

@@ -1,0 +1,172 @@
+"""The one place where wire models become core objects and core results become wire models."""
+
+from __future__ import annotations
+
+import base64
+import binascii
+from collections.abc import Iterable
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+import cpgm
+from service import models
+from service.errors import PayloadTooLarge, RequestValidationError
+
+__all__ = [
+    "cell_from_wire",
+    "cpgm_params_from_wire",
+    "layers_to_wire",
+    "map_info_to_wire",
+    "metrics_to_wire",
+    "occupancy_from_wire",
+    "path_to_wire",
+    "planner_params_from_wire",
+    "robot_from_wire",
+]
+
+
+def _origin(origin: models.Origin) -> cpgm.Pose2D:
+    return cpgm.Pose2D(origin.x, origin.y, origin.yaw)
+
+
+def occupancy_from_wire(spec: models.MapSpec, max_cells: int) -> cpgm.OccupancyMap:
+    """An :class:`cpgm.OccupancyMap` from a ``grid`` or ``data`` map, after the cell limit."""
+    if isinstance(spec, models.GridMap):
+        cells = len(spec.grid) * max(len(row) for row in spec.grid)
+        _check_cells(cells, max_cells)
+        return cpgm.OccupancyMap.from_grid(
+            spec.grid, spec.resolution, _origin(spec.origin), spec.unknown
+        )
+    _check_cells(spec.width * spec.height, max_cells)
+    data: bytes | list[int]
+    if isinstance(spec.data, str):
+        try:
+            data = base64.b64decode(spec.data, validate=True)
+        except binascii.Error as exc:
+            raise RequestValidationError("map.data is not valid base64", field="map.data") from exc
+    else:
+        data = spec.data
+    return cpgm.OccupancyMap.from_ros(
+        data,
+        spec.width,
+        spec.height,
+        spec.resolution,
+        _origin(spec.origin),
+        spec.occupied_threshold,
+        spec.unknown,
+    )
+
+
+def _check_cells(cells: int, max_cells: int) -> None:
+    if cells > max_cells:
+        raise PayloadTooLarge(
+            f"map of {cells} cells is over the limit of {max_cells}",
+            cells=cells,
+            max_cells=max_cells,
+        )
+
+
+def robot_from_wire(spec: models.RobotSpec) -> cpgm.Robot:
+    if isinstance(spec, models.CircleRobot):
+        return cpgm.Robot.circle(spec.radius)
+    if isinstance(spec, models.RadiiRobot):
+        return cpgm.Robot(spec.inscribed_radius, spec.circumscribed_radius)
+    return cpgm.Robot.from_footprint(spec.footprint)
+
+
+def cpgm_params_from_wire(spec: models.CpgmSpec) -> cpgm.CpgmParams:
+    return cpgm.CpgmParams(
+        mode=spec.mode,
+        danger_factor=spec.danger_factor,
+        safe_factor=spec.safe_factor,
+        decay=spec.decay,
+        zone_values=spec.zone_values,
+    )
+
+
+def planner_params_from_wire(spec: models.PlannerSpec, max_timeout_ms: float) -> cpgm.PlannerParams:
+    """Planner parameters; ``timeout_ms`` is capped at the server's maximum (null means it)."""
+    timeout_ms = max_timeout_ms if spec.timeout_ms is None else min(spec.timeout_ms, max_timeout_ms)
+    return cpgm.PlannerParams(
+        mu1=spec.mu1,
+        mu2=spec.mu2,
+        gamma=spec.gamma,
+        heuristic=spec.heuristic,
+        diagonal=spec.diagonal,
+        max_expansions=spec.max_expansions,
+        timeout_ms=timeout_ms,
+    )
+
+
+def cell_from_wire(
+    point: models.PointSpec, occupancy: cpgm.OccupancyMap, which: Literal["start", "goal"]
+) -> tuple[int, int]:
+    """A ``(row, col)``; world points outside the map raise the core's out-of-bounds error."""
+    if isinstance(point, models.CellPoint):
+        return point.cell
+    return cpgm.cell_at_point(occupancy, (point.x, point.y), which)
+
+
+_LAYER_ARRAYS = {
+    "probability": lambda c: c.probability,
+    "zone": lambda c: c.zone,
+    "distance": lambda c: c.distance_m,
+}
+
+
+def layers_to_wire(
+    costmap: cpgm.Cpgm, names: Iterable[models.LayerName], encoding: Literal["base64", "list"]
+) -> dict[models.LayerName, models.Layer]:
+    """The requested layers; in ``list`` encoding an infinite distance is ``null``."""
+    layers: dict[models.LayerName, models.Layer] = {}
+    for name in dict.fromkeys(names):
+        array: npt.NDArray[np.generic] = _LAYER_ARRAYS[name](costmap)
+        if encoding == "base64":
+            little_endian = array.astype(array.dtype.newbyteorder("<"), copy=False)
+            layers[name] = models.Base64Layer(
+                dtype="uint8" if array.dtype == np.uint8 else "float32",
+                shape=(int(array.shape[0]), int(array.shape[1])),
+                data=base64.b64encode(np.ascontiguousarray(little_endian).data).decode("ascii"),
+            )
+        elif array.dtype == np.uint8:
+            layers[name] = array.tolist()
+        else:
+            rows = array.astype(np.float64).tolist()
+            if not np.isfinite(array).all():
+                rows = [[v if v != float("inf") else None for v in row] for row in rows]
+            layers[name] = rows
+    return layers
+
+
+def metrics_to_wire(metrics: cpgm.PathMetrics, build_ms: float) -> models.Metrics:
+    values = metrics.as_dict()
+    values["build_ms"] = build_ms
+    if values["min_clearance_m"] == float("inf"):
+        values["min_clearance_m"] = None
+    return models.Metrics.model_validate(values)
+
+
+def path_to_wire(result: cpgm.PlanResult) -> models.Path:
+    return models.Path(
+        cells=[(int(r), int(c)) for r, c in result.cells.tolist()],
+        poses=[models.Pose(x=x, y=y) for x, y in result.poses.tolist()],
+    )
+
+
+def zone_counts_to_wire(costmap: cpgm.Cpgm) -> models.ZoneCounts:
+    return models.ZoneCounts.model_validate(costmap.zone_counts())
+
+
+def map_info_to_wire(occupancy: cpgm.OccupancyMap, cpgm_ids: list[str]) -> models.MapInfo:
+    return models.MapInfo(
+        map_id=occupancy.map_id,
+        width=occupancy.width,
+        height=occupancy.height,
+        resolution=occupancy.resolution,
+        origin=models.Origin(x=occupancy.origin.x, y=occupancy.origin.y, yaw=occupancy.origin.yaw),
+        unknown=occupancy.unknown,
+        cell_counts=models.CellCounts.model_validate(occupancy.counts()),
+        cpgm_ids=cpgm_ids,
+    )

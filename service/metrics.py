@@ -1,0 +1,64 @@
+"""Prometheus metrics of one service instance (its own registry, so tests can run several)."""
+
+from __future__ import annotations
+
+from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram, generate_latest
+
+__all__ = ["ServiceMetrics"]
+
+_MS_BUCKETS = (0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 30)
+
+
+class ServiceMetrics:
+    """Request, cache, build, search and pool metrics, exported at ``GET /metrics``."""
+
+    def __init__(self) -> None:
+        self.registry = CollectorRegistry(auto_describe=True)
+        r = self.registry
+        self.requests = Counter(
+            "cpgm_requests", "Requests answered", ["transport", "route", "code"], registry=r
+        )
+        self.request_seconds = Histogram(
+            "cpgm_request_seconds",
+            "Time to answer a request",
+            ["transport", "route"],
+            buckets=_MS_BUCKETS,
+            registry=r,
+        )
+        self.cache_events = Counter(
+            "cpgm_cache_events",
+            "Cache lookups and changes: hit, miss, coalesced (waited for another build), "
+            "eviction, uncacheable",
+            ["kind", "event"],
+            registry=r,
+        )
+        self.cache_bytes = Gauge("cpgm_cache_bytes", "Bytes held by the cache", registry=r)
+        self.cache_entries = Gauge(
+            "cpgm_cache_entries", "Entries in the cache", ["kind"], registry=r
+        )
+        self.builds = Counter("cpgm_builds", "CPGMs built", registry=r)
+        self.build_seconds = Histogram(
+            "cpgm_build_seconds", "CPGM build time", buckets=_MS_BUCKETS, registry=r
+        )
+        self.search_seconds = Histogram(
+            "cpgm_search_seconds", "A* search time", buckets=_MS_BUCKETS, registry=r
+        )
+        self.expanded = Counter("cpgm_expanded_nodes", "Nodes expanded by searches", registry=r)
+        self.pool_admitted = Gauge(
+            "cpgm_pool_admitted", "Requests running or waiting for a worker", registry=r
+        )
+        self.ready = Gauge(
+            "cpgm_ready", "1 once kernels are warm and queryables declared", registry=r
+        )
+
+    # CacheListener
+    def cache_event(self, kind: str, event: str, count: int = 1) -> None:
+        self.cache_events.labels(kind, event).inc(count)
+
+    def cache_size(self, nbytes: int, entries: dict[str, int]) -> None:
+        self.cache_bytes.set(nbytes)
+        for kind in ("map", "cpgm"):
+            self.cache_entries.labels(kind).set(entries.get(kind, 0))
+
+    def render(self) -> bytes:
+        return generate_latest(self.registry)

@@ -1,0 +1,62 @@
+"""Service settings, read from ``CPGM_*`` environment variables.
+
+List settings (``CPGM_ZENOH_LISTEN``, ``CPGM_ZENOH_CONNECT``) are JSON arrays,
+e.g. ``CPGM_ZENOH_CONNECT='["tcp/10.0.0.2:7447"]'``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, SecretStr
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+__all__ = ["Settings"]
+
+GIB = 1 << 30
+MIB = 1 << 20
+
+
+class Settings(BaseSettings):
+    """Every knob of the service; the README's settings table lists them."""
+
+    model_config = SettingsConfigDict(env_prefix="CPGM_", extra="ignore", frozen=True)
+
+    http_host: str = Field("127.0.0.1", description="HTTP bind address.")
+    http_port: int = Field(8000, ge=0, le=65535, description="HTTP port (0 picks a free one).")
+
+    zenoh_enabled: bool = Field(True, description="Open a zenoh session and serve queryables.")
+    zenoh_mode: Literal["peer", "client", "router"] = Field("peer", description="Zenoh mode.")
+    zenoh_listen: list[str] = Field(
+        default_factory=lambda: ["tcp/127.0.0.1:7447"], description="Zenoh listen endpoints."
+    )
+    zenoh_connect: list[str] = Field(
+        default_factory=list, description="Zenoh endpoints to connect to (routers, peers)."
+    )
+    zenoh_multicast_scouting: bool = Field(False, description="Zenoh multicast scouting.")
+    zenoh_config: Path | None = Field(
+        None,
+        description="A zenoh JSON5 config file (TLS, ACL...); replaces the zenoh_* settings "
+        "above except the key prefix.",
+    )
+    zenoh_prefix: str = Field("cpgm", min_length=1, description="Key prefix of the queryables.")
+
+    workers: int = Field(
+        default_factory=lambda: os.cpu_count() or 1, ge=1, description="Planning threads."
+    )
+    queue_limit: int = Field(
+        64, ge=0, description="Requests that may wait for a worker before OVERLOADED."
+    )
+    cache_bytes: int = Field(GIB, ge=0, description="Byte budget of the map and CPGM cache.")
+    max_body_bytes: int = Field(256 * MIB, ge=1, description="Largest request body [bytes].")
+    max_cells: int = Field(25_000_000, ge=1, description="Largest map [cells].")
+    max_timeout_ms: float = Field(
+        60_000.0, gt=0, description="Upper bound of planner.timeout_ms (also used for null)."
+    )
+    api_key: SecretStr | None = Field(
+        None, description="When set, /plan and /maps require it (header X-API-Key)."
+    )
+    log_level: str = Field("INFO", description="Python logging level.")
+    log_format: Literal["json", "text"] = Field("json", description="Log line format.")

@@ -53,6 +53,7 @@ from cpgm.planner import (
     PlannerParams,
     PlanResult,
     SearchWorkspace,
+    cell_at_point,
     plan,
     plan_world,
 )
@@ -92,6 +93,7 @@ __all__ = [
     "UnknownPolicy",
     "__version__",
     "build_cpgm",
+    "cell_at_point",
     "make_cpgm_id",
     "plan",
     "plan_world",

@@ -31,6 +31,7 @@ from cpgm.errors import (
     StartOutOfBounds,
     Timeout,
 )
+from cpgm.grid import OccupancyMap
 
 __all__ = [
     "MOTIONS",
@@ -39,6 +40,7 @@ __all__ = [
     "PlanResult",
     "PlannerParams",
     "SearchWorkspace",
+    "cell_at_point",
     "plan",
     "plan_world",
 ]
@@ -332,6 +334,26 @@ def plan(
     return PlanResult(cells, cpgm_map.map.cells_to_world(cells), metrics)
 
 
+def cell_at_point(
+    occupancy: OccupancyMap, point: tuple[float, float], which: Literal["start", "goal"]
+) -> Cell:
+    """The ``(row, col)`` of the cell holding world point ``(x, y)`` [m].
+
+    Raises :class:`StartOutOfBounds` or :class:`GoalOutOfBounds` (by ``which``)
+    when the point lies outside the map.
+    """
+    cell = occupancy.world_to_cell(*point)
+    if not occupancy.contains(*cell):
+        error: type[OutOfBounds] = StartOutOfBounds if which == "start" else GoalOutOfBounds
+        raise error(
+            f"{which} point ({point[0]}, {point[1]}) is outside the map",
+            point=list(point),
+            cell=list(cell),
+            shape=list(occupancy.shape),
+        )
+    return cell
+
+
 def plan_world(
     cpgm_map: Cpgm,
     start_xy: tuple[float, float],
@@ -341,20 +363,8 @@ def plan_world(
     workspace: SearchWorkspace | None = None,
 ) -> PlanResult:
     """:func:`plan` between world points ``(x, y)`` [m], each taken as the cell that holds it."""
-    occupancy = cpgm_map.map
-    start = occupancy.world_to_cell(*start_xy)
-    goal = occupancy.world_to_cell(*goal_xy)
-    for which, cell, point, error in (
-        ("start", start, start_xy, StartOutOfBounds),
-        ("goal", goal, goal_xy, GoalOutOfBounds),
-    ):
-        if not occupancy.contains(*cell):
-            raise error(
-                f"{which} point ({point[0]}, {point[1]}) is outside the map",
-                point=list(point),
-                cell=list(cell),
-                shape=list(occupancy.shape),
-            )
+    start = cell_at_point(cpgm_map.map, start_xy, "start")
+    goal = cell_at_point(cpgm_map.map, goal_xy, "goal")
     return plan(cpgm_map, start, goal, params, workspace=workspace)
 
 

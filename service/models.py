@@ -223,7 +223,8 @@ class Base64Layer(ResponseModel):
     data: str = Field(description="base64 of the little-endian C-order bytes")
 
 
-ListLayer: TypeAlias = list[list[float | None]]
+# Zones are integers; probability and distance numbers, with null for an infinite distance.
+ListLayer: TypeAlias = list[list[int]] | list[list[float | None]]
 Layer: TypeAlias = Base64Layer | ListLayer
 
 

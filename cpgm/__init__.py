@@ -19,7 +19,6 @@ file is read); the service around it lives in ``service``.
 
 from __future__ import annotations
 
-from cpgm import _kernels
 from cpgm.costmap import (
     ZONE_CODES,
     ZONE_NAMES,
@@ -107,6 +106,15 @@ __all__ = [
 def warmup() -> None:
     """Compile, or load from numba's on-disk cache, every kernel the planner uses.
 
-    Call it before reporting readiness: afterwards no call pays compilation.
+    Call it before reporting readiness: afterwards no call pays compilation. It
+    runs the public functions on tiny maps, so the kernels see exactly the
+    argument types (read-only layers included) that real calls give them.
     """
-    _kernels.warmup()
+    # 2 x 60 cells and Rw = 30 cells: a look radius of 60 cells takes the
+    # lower-envelope row pass, the 3 x 3 map the window pass.
+    wide = OccupancyMap.from_grid([[0] * 59 + [1], [0] * 60])
+    small = OccupancyMap.from_grid([[0, 0, 0], [0, 1, 0], [0, 0, 0]])
+    build_cpgm(wide, Robot.circle(30.0), CpgmParams(mode="zoned"))
+    costmap = build_cpgm(small, Robot.circle(0.0))
+    for heuristic in ("euclidean", "octile"):
+        plan(costmap, (0, 0), (2, 2), PlannerParams(heuristic=heuristic))

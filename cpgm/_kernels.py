@@ -439,6 +439,13 @@ def _trace_path(parent: npt.NDArray[np.int32], goal: int) -> npt.NDArray[np.int6
 
 
 # ----------------------------------------------------------------- typed wrappers
+def _readonly(array: npt.NDArray[Any]) -> npt.NDArray[Any]:
+    """A read-only view: numba types read-only arrays apart, and the map layers are read-only."""
+    view = array.view()
+    view.setflags(write=False)
+    return view
+
+
 def build_layers(
     blocked: npt.NDArray[np.bool_],
     window: int,
@@ -455,7 +462,7 @@ def build_layers(
 ) -> None:
     """Run :func:`_build_layers` with the argument types of its one specialisation."""
     _build_layers(
-        np.ascontiguousarray(blocked, dtype=np.bool_).view(np.uint8),
+        _readonly(np.ascontiguousarray(blocked, dtype=np.bool_).view(np.uint8)),
         int(window),
         np.ascontiguousarray(thresholds, dtype=np.float64),
         bool(exponential),
@@ -473,55 +480,6 @@ def build_layers(
 def clock_ns() -> int:
     """The monotonic clock the search kernel reads [ns] (``time.monotonic_ns`` agrees)."""
     return int(_clock_ns())
-
-
-def warmup() -> None:
-    """Compile (or load from the cache) every kernel by running each on a tiny input."""
-    blocked = np.zeros((3, 3), np.bool_)
-    blocked[1, 1] = True
-    thresholds = np.array([1.0, 2.25, 4.0])
-    values = np.array([0.8, 0.5, 0.3])
-    zone = np.empty((3, 3), np.uint8)
-    probability = np.empty((3, 3), np.float32)
-    distance = np.empty((3, 3), np.float32)
-    search = np.empty((5, 5), np.float32)
-    for window in (2, _ENVELOPE_FROM_WINDOW + 1):
-        build_layers(
-            blocked,
-            window,
-            thresholds,
-            True,
-            1.0,
-            0.0,
-            values,
-            1.0,
-            zone,
-            probability,
-            distance,
-            search,
-        )
-    flat = search.reshape(-1)
-    for octile in (False, True):
-        # A 9-entry heap is full at once, which exercises the resume path too.
-        astar(
-            flat,
-            5,
-            6,
-            18,
-            0.3,
-            0.7,
-            0.3,
-            octile,
-            True,
-            0,
-            clock_ns() + 10**9,
-            np.empty(25),
-            np.empty(25, np.int32),
-            np.zeros(25, np.int32),
-            1,
-            np.empty(9),
-            np.empty(9, np.int64),
-        )
 
 
 def astar(
@@ -550,9 +508,10 @@ def astar(
     the heap arrays are the possibly grown ones, for the caller to keep.
     """
     size = expanded = 0
+    search_view = _readonly(search)
     while True:
         status, expanded, size = _astar(
-            search,
+            search_view,
             int(padded_width),
             int(start),
             int(goal),

@@ -1,0 +1,120 @@
+"""The package boundary: what ``import cpgm`` loads, what it exports, and ``warmup``."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+
+import cpgm
+
+FORBIDDEN = ("fastapi", "pydantic", "pydantic_core", "starlette", "zenoh", "uvicorn")
+# PyYAML and SciPy are not listed: numba itself imports them (its config file, LAPACK).
+LAZY = ("PIL",)
+
+
+def run_fresh(code: str) -> str:
+    """Run ``code`` in a fresh interpreter and return what it printed."""
+    completed = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=240,
+    )
+    assert completed.returncode == 0, completed.stderr
+    return completed.stdout
+
+
+def test_import_cpgm_loads_no_web_or_messaging_framework() -> None:
+    out = run_fresh(
+        """
+        import json, sys
+        import cpgm
+        print(json.dumps(sorted(sys.modules)))
+        """
+    )
+    loaded = set(json.loads(out))
+    assert "cpgm" in loaded
+    assert "numba" in loaded  # the check sees real imports
+    for name in FORBIDDEN + LAZY:
+        offenders = sorted(m for m in loaded if m == name or m.startswith(name + "."))
+        assert not offenders, f"import cpgm loaded {offenders}"
+
+
+def test_warmup_compiles_every_specialisation_that_planning_uses() -> None:
+    # After warmup, building and planning (both modes, both heuristics, both
+    # connectivities, the wide-window distance pass) must not add a single
+    # compiled specialisation: otherwise the first request pays compilation
+    # despite a server reporting ready.
+    out = run_fresh(
+        """
+        import json
+        import numpy as np
+        import cpgm
+        from cpgm import _kernels as k
+
+        kernels = [k._clock_ns, k._row_window, k._row_envelope, k._build_layers,
+                   k._astar, k._trace_path]
+        cpgm.warmup()
+        before = [len(f.signatures) for f in kernels]
+        grid = np.zeros((40, 60), np.int8)
+        grid[10:30, 20] = 1
+        grid[5, 40] = -1
+        for unknown in ("obstacle", "free"):
+            occupancy = cpgm.OccupancyMap.from_grid(grid, resolution=0.1, unknown=unknown)
+            for mode in ("exponential", "zoned"):
+                for radius in (0.0, 0.2, 3.0):
+                    c = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(radius),
+                                        cpgm.CpgmParams(mode=mode))
+                    for heuristic in ("euclidean", "octile"):
+                        for diagonal in (True, False):
+                            params = cpgm.PlannerParams(heuristic=heuristic,
+                                                        diagonal=diagonal)
+                            try:
+                                cpgm.plan(c, (0, 0), (39, 59), params)
+                            except cpgm.PlanningError:
+                                pass
+        after = [len(f.signatures) for f in kernels]
+        print(json.dumps([before, after]))
+        """
+    )
+    before, after = json.loads(out)
+    assert after == before
+    # _row_window and _row_envelope are compiled into _build_layers, not on their own.
+    names = ["_clock_ns", "_row_window", "_row_envelope", "_build_layers", "_astar", "_trace_path"]
+    compiled = dict(zip(names, before, strict=True))
+    for name in ("_clock_ns", "_build_layers", "_astar", "_trace_path"):
+        assert compiled[name] == 1, name
+
+
+def test_warmup_runs_and_can_be_repeated() -> None:
+    cpgm.warmup()
+    cpgm.warmup()
+    c = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid(np.zeros((2, 2), np.int8)), cpgm.Robot(0, 0))
+    assert cpgm.plan(c, (0, 0), (1, 1)).cells.tolist() == [[0, 0], [1, 1]]
+
+
+def test_public_names_are_exported() -> None:
+    assert sorted(cpgm.__all__) == sorted(set(cpgm.__all__))
+    for name in cpgm.__all__:
+        assert hasattr(cpgm, name), name
+    for name in (
+        "OccupancyMap",
+        "Robot",
+        "CpgmParams",
+        "build_cpgm",
+        "plan",
+        "plan_world",
+        "PlannerParams",
+        "SearchWorkspace",
+        "read_movingai",
+        "read_ros_map",
+        "warmup",
+        "StartBlocked",
+        "InvalidInput",
+    ):
+        assert name in cpgm.__all__

@@ -29,6 +29,7 @@ from cpgm.costmap import (
     make_cpgm_id,
 )
 from cpgm.errors import (
+    Cancelled,
     CellBlocked,
     CpgmError,
     ExpansionLimit,
@@ -64,6 +65,7 @@ __all__ = [
     "MOTIONS",
     "ZONE_CODES",
     "ZONE_NAMES",
+    "Cancelled",
     "CellBlocked",
     "Cpgm",
     "CpgmError",

@@ -42,6 +42,13 @@ SEARCH_NO_PATH = 1
 SEARCH_TIMEOUT = 2
 SEARCH_EXPANSION_LIMIT = 3
 SEARCH_HEAP_FULL = 4
+SEARCH_CANCELLED = 5
+
+# Heap keys are the bits of f >= 0 (ordered like f) with this many low mantissa
+# bits dropped: f values within ~1.5e-11 relative share a key, so rounding noise
+# in g (sums of sqrt(2) steps in different orders) does not defeat the
+# tie-break; the ordering error it allows is far below any tolerance on costs.
+_KEY_DROPPED_BITS = 16
 
 # The clock is read once per this many expansions (a power of two, used as a mask).
 _CLOCK_EVERY = 4096
@@ -277,12 +284,12 @@ def _astar(
     octile: bool,
     diagonal: bool,
     max_expansions: int,
-    deadline_ns: int,
+    deadline: npt.NDArray[np.int64],
     g: npt.NDArray[np.float64],
     parent: npt.NDArray[np.int32],
     stamp: npt.NDArray[np.int32],
     generation: int,
-    heap_key: npt.NDArray[np.float64],
+    heap_key: npt.NDArray[np.int64],
     heap_value: npt.NDArray[np.int64],
     size: int,
     expanded: int,
@@ -293,9 +300,15 @@ def _astar(
     valid for this search) and ``generation + 1`` closed; older stamps mean
     unseen, so the per-cell arrays are never cleared between searches.
 
-    The open list is a binary heap of ``f`` keys; each value packs the float32
-    bits of ``g`` (monotonic for ``g >= 0``) above the 32-bit cell index, so that
-    on equal ``f`` the deeper node comes first. When the heap might overflow the
+    The open list is a binary heap of quantised ``f`` keys; each value packs the
+    float32 bits of ``g`` (monotonic for ``g >= 0``) above the 32-bit cell index,
+    so that on equal keys the deeper node comes first.
+
+    ``deadline[0]`` is read every ``_CLOCK_EVERY`` expansions: 0 means none, a
+    positive value is a ``_monotonic_ns`` deadline (``SEARCH_TIMEOUT``), a
+    negative one a cancellation from another thread (``SEARCH_CANCELLED``).
+
+    When the heap might overflow the
     kernel returns ``SEARCH_HEAP_FULL`` before expanding: the caller grows the
     heap and calls again with the returned ``size`` and ``expanded`` to resume.
     (Growing inside the kernel would reassign arrays in the loop, which makes
@@ -324,7 +337,7 @@ def _astar(
         g[u(start)] = 0.0
         parent[u(start)] = -1
         stamp[u(start)] = opened
-        heap_key[0] = 0.0
+        heap_key[0] = 0
         heap_value[0] = start
         size = 1
 
@@ -370,12 +383,11 @@ def _astar(
             return SEARCH_FOUND, expanded, size
         if max_expansions > 0 and expanded >= max_expansions:
             return SEARCH_EXPANSION_LIMIT, expanded, size
-        if (
-            deadline_ns > 0
-            and (expanded & (_CLOCK_EVERY - 1)) == 0
-            and _monotonic_ns() >= deadline_ns  # type: ignore[call-arg]
-        ):
-            return SEARCH_TIMEOUT, expanded, size
+        if (expanded & (_CLOCK_EVERY - 1)) == 0 and deadline[0] != 0:
+            if deadline[0] < 0:
+                return SEARCH_CANCELLED, expanded, size
+            if _monotonic_ns() >= deadline[0]:  # type: ignore[call-arg]
+                return SEARCH_TIMEOUT, expanded, size
 
         g_node = g[u(node)]
         node_r = node // w
@@ -406,7 +418,7 @@ def _astar(
             else:
                 h = gamma * math.sqrt(dr * dr + dc * dc)
             # Push: sift the new entry up from the bottom.
-            key = g_new + h
+            key = np.float64(g_new + h).view(np.int64) >> _KEY_DROPPED_BITS
             value = (np.int64(np.float32(g_new).view(np.int32)) << 32) | nb
             i = size
             size += 1
@@ -493,14 +505,14 @@ def astar(
     octile: bool,
     diagonal: bool,
     max_expansions: int,
-    deadline_ns: int,
+    deadline: npt.NDArray[np.int64],
     g: npt.NDArray[np.float64],
     parent: npt.NDArray[np.int32],
     stamp: npt.NDArray[np.int32],
     generation: int,
-    heap_key: npt.NDArray[np.float64],
+    heap_key: npt.NDArray[np.int64],
     heap_value: npt.NDArray[np.int64],
-) -> tuple[int, int, npt.NDArray[np.int64], npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+) -> tuple[int, int, npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
     """Run the search to its end, growing the heap as needed.
 
     Returns ``(status, expanded, path, heap_key, heap_value)``; ``path`` holds
@@ -521,7 +533,7 @@ def astar(
             bool(octile),
             bool(diagonal),
             int(max_expansions),
-            int(deadline_ns),
+            deadline,
             g,
             parent,
             stamp,

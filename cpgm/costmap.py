@@ -32,6 +32,7 @@ import numpy as np
 import numpy.typing as npt
 
 from cpgm import _kernels
+from cpgm._validate import number
 from cpgm.errors import InvalidInput
 from cpgm.grid import OccupancyMap
 from cpgm.robot import Robot
@@ -86,16 +87,21 @@ class CpgmParams:
     def __post_init__(self) -> None:
         if self.mode not in ("exponential", "zoned"):
             raise InvalidInput('mode must be "exponential" or "zoned"', mode=self.mode)
-        danger, safe = float(self.danger_factor), float(self.safe_factor)
+        danger = number("danger_factor", self.danger_factor)
+        safe = number("safe_factor", self.safe_factor)
         if not (math.isfinite(danger) and math.isfinite(safe) and 1.0 <= danger <= safe):
             raise InvalidInput(
                 "factors must satisfy 1 <= danger_factor <= safe_factor",
                 danger_factor=danger,
                 safe_factor=safe,
             )
-        if self.decay is not None and not (math.isfinite(self.decay) and self.decay > 0.0):
-            raise InvalidInput("decay must be a finite number > 0 [1/m]", decay=self.decay)
-        values = tuple(float(v) for v in self.zone_values)
+        decay = None if self.decay is None else number("decay", self.decay)
+        if decay is not None and not (math.isfinite(decay) and decay > 0.0):
+            raise InvalidInput("decay must be a finite number > 0 [1/m]", decay=decay)
+        try:
+            values = tuple(number("zone_values", v) for v in self.zone_values)
+        except TypeError as exc:
+            raise InvalidInput("zone_values must be three numbers") from exc
         if len(values) != 3 or not all(math.isfinite(v) and 0.0 <= v <= 1.0 for v in values):
             raise InvalidInput(
                 "zone_values must be three probabilities [danger, caution, safe] in [0, 1]",
@@ -103,6 +109,7 @@ class CpgmParams:
             )
         object.__setattr__(self, "danger_factor", danger)
         object.__setattr__(self, "safe_factor", safe)
+        object.__setattr__(self, "decay", decay)
         object.__setattr__(self, "zone_values", values)
 
     def decay_for(self, resolution: float) -> float:

@@ -11,10 +11,11 @@ The hierarchy, so that callers can catch as broadly or narrowly as they need::
         ├── CellBlocked         carries the zone code of the cell
         │   ├── StartBlocked
         │   └── GoalBlocked
-        ├── NoPath
-        └── SearchLimit         carries the number of expansions done
-            ├── Timeout
-            └── ExpansionLimit
+        ├── NoPath              carries the number of expansions done, as do:
+        ├── SearchLimit
+        │   ├── Timeout
+        │   └── ExpansionLimit
+        └── Cancelled           SearchWorkspace.cancel() stopped the search
 
 Every error keeps its keyword details in ``details`` (plain JSON-friendly
 values), which adapters can forward to clients unchanged.
@@ -25,6 +26,7 @@ from __future__ import annotations
 from typing import Any
 
 __all__ = [
+    "Cancelled",
     "CellBlocked",
     "CpgmError",
     "ExpansionLimit",
@@ -86,16 +88,20 @@ class GoalBlocked(CellBlocked):
     """The goal cell is not passable."""
 
 
-class NoPath(PlanningError):
-    """No passable path joins start and goal."""
-
-
-class SearchLimit(PlanningError):
-    """The search stopped at a limit before reaching the goal."""
+class _Searched(PlanningError):
+    """A search ran and ended without a path; ``expanded`` says how far it got."""
 
     def __init__(self, message: str, *, expanded: int, **details: Any) -> None:
         super().__init__(message, expanded=expanded, **details)
         self.expanded = expanded
+
+
+class NoPath(_Searched):
+    """No passable path joins start and goal."""
+
+
+class SearchLimit(_Searched):
+    """The search stopped at a limit before reaching the goal."""
 
 
 class Timeout(SearchLimit):
@@ -104,3 +110,7 @@ class Timeout(SearchLimit):
 
 class ExpansionLimit(SearchLimit):
     """``max_expansions`` nodes were expanded before the goal was reached."""
+
+
+class Cancelled(_Searched):
+    """Another thread cancelled the search (:meth:`cpgm.SearchWorkspace.cancel`)."""

@@ -19,6 +19,7 @@ from typing import Literal, TypeAlias
 import numpy as np
 import numpy.typing as npt
 
+from cpgm._validate import number
 from cpgm.errors import InvalidInput
 
 __all__ = [
@@ -58,7 +59,7 @@ class Pose2D:
         if isinstance(value, Pose2D):
             pose = value
         else:
-            numbers = [float(v) for v in value]
+            numbers = [number("origin", v) for v in value]
             if len(numbers) not in (2, 3):
                 raise InvalidInput("origin must be (x, y) or (x, y, yaw)", origin=numbers)
             pose = cls(*numbers)
@@ -69,7 +70,7 @@ class Pose2D:
 
 
 def _check_resolution(resolution: float) -> float:
-    resolution = float(resolution)
+    resolution = number("resolution", resolution)
     if not (math.isfinite(resolution) and resolution > 0.0):
         raise InvalidInput("resolution must be a finite number > 0 [m]", resolution=resolution)
     return resolution
@@ -182,6 +183,12 @@ class OccupancyMap:
         unknown, a value ``>= occupied_threshold`` occupied, anything else in
         ``[0, 100]`` free. Values outside ``[-1, 100]`` are rejected.
         """
+        if not all(
+            isinstance(v, int | np.integer) and not isinstance(v, bool) for v in (width, height)
+        ):
+            raise InvalidInput(
+                "width and height must be integers", width=repr(width), height=repr(height)
+            )
         width, height = int(width), int(height)
         if width <= 0 or height <= 0:
             raise InvalidInput("width and height must be > 0", width=width, height=height)

@@ -18,8 +18,10 @@ import numpy as np
 import numpy.typing as npt
 
 from cpgm import _kernels
+from cpgm._validate import number
 from cpgm.costmap import ZONE_CODES, ZONE_NAMES, Cpgm
 from cpgm.errors import (
+    Cancelled,
     CellBlocked,
     ExpansionLimit,
     GoalBlocked,
@@ -95,23 +97,35 @@ class PlannerParams:
     timeout_ms: float | None = 5000.0
 
     def __post_init__(self) -> None:
-        mu1, mu2 = float(self.mu1), float(self.mu2)
+        mu1, mu2 = number("mu1", self.mu1), number("mu2", self.mu2)
         if not (math.isfinite(mu1) and math.isfinite(mu2) and mu1 >= 0.0 and mu2 >= 0.0):
             raise InvalidInput("mu1 and mu2 must be finite and >= 0", mu1=mu1, mu2=mu2)
         if abs(mu1 + mu2 - 1.0) > MU_SUM_TOLERANCE:
             raise InvalidInput("mu1 + mu2 must equal 1", mu1=mu1, mu2=mu2)
-        if self.gamma is not None and not (math.isfinite(self.gamma) and self.gamma >= 0.0):
-            raise InvalidInput("gamma must be a finite number >= 0", gamma=self.gamma)
+        gamma = None if self.gamma is None else number("gamma", self.gamma)
+        if gamma is not None and not (math.isfinite(gamma) and gamma >= 0.0):
+            raise InvalidInput("gamma must be a finite number >= 0", gamma=gamma)
         if self.heuristic not in ("euclidean", "octile"):
             raise InvalidInput(
                 'heuristic must be "euclidean" or "octile"', heuristic=self.heuristic
             )
-        if self.max_expansions is not None and int(self.max_expansions) < 1:
-            raise InvalidInput("max_expansions must be >= 1", max_expansions=self.max_expansions)
-        if self.timeout_ms is not None and not (
-            math.isfinite(self.timeout_ms) and self.timeout_ms > 0.0
+        if self.max_expansions is not None and not (
+            isinstance(self.max_expansions, int | np.integer)
+            and not isinstance(self.max_expansions, bool)
+            and self.max_expansions >= 1
         ):
-            raise InvalidInput("timeout_ms must be a finite number > 0", timeout_ms=self.timeout_ms)
+            raise InvalidInput(
+                "max_expansions must be an integer >= 1", max_expansions=self.max_expansions
+            )
+        timeout_ms = None if self.timeout_ms is None else number("timeout_ms", self.timeout_ms)
+        if timeout_ms is not None and not (math.isfinite(timeout_ms) and timeout_ms > 0.0):
+            raise InvalidInput("timeout_ms must be a finite number > 0", timeout_ms=timeout_ms)
+        object.__setattr__(self, "mu1", mu1)
+        object.__setattr__(self, "mu2", mu2)
+        object.__setattr__(self, "gamma", gamma)
+        object.__setattr__(self, "timeout_ms", timeout_ms)
+        if self.max_expansions is not None:
+            object.__setattr__(self, "max_expansions", int(self.max_expansions))
 
     @property
     def effective_gamma(self) -> float:
@@ -169,7 +183,8 @@ class SearchWorkspace:
 
     Cells carry a generation stamp instead of being cleared, so a search on a
     map of a size seen before allocates no per-cell array. A workspace serves one
-    search at a time: keep one per thread.
+    search at a time: keep one per thread. :meth:`cancel`, called from any
+    thread, stops the search running on it within a few thousand expansions.
     """
 
     _INITIAL_HEAP = 4096
@@ -180,8 +195,11 @@ class SearchWorkspace:
         self.g = np.empty(0, np.float64)
         self.parent = np.empty(0, np.int32)
         self.stamp = np.zeros(0, np.int32)
-        self.heap_key = np.empty(self._INITIAL_HEAP, np.float64)
+        self.heap_key = np.empty(self._INITIAL_HEAP, np.int64)
         self.heap_value = np.empty(self._INITIAL_HEAP, np.int64)
+        # Read by the search kernel: 0 no deadline, > 0 a deadline [ns], < 0 cancelled.
+        self.deadline = np.zeros(1, np.int64)
+        self._cancelled = False
 
     @property
     def nbytes(self) -> int:
@@ -204,8 +222,28 @@ class SearchWorkspace:
         self._generation += 2  # the search uses generation (open) and generation + 1 (closed)
         return generation
 
-    def keep_heap(self, key: npt.NDArray[np.float64], value: npt.NDArray[np.int64]) -> None:
+    def cancel(self) -> None:
+        """Stop the search running on this workspace, and any later one, with :class:`Cancelled`."""
+        self._cancelled = True
+        self.deadline[0] = -1
+
+    @property
+    def cancelled(self) -> bool:
+        return self._cancelled
+
+    def arm(self, timeout_ms: float | None) -> None:
+        """Set the deadline of the next search (none when ``timeout_ms`` is None)."""
+        if self._cancelled:
+            self.deadline[0] = -1
+        elif timeout_ms is None:
+            self.deadline[0] = 0
+        else:
+            self.deadline[0] = _kernels.clock_ns() + math.ceil(timeout_ms * 1e6)
+
+    def keep_heap(self, key: npt.NDArray[np.int64], value: npt.NDArray[np.int64]) -> None:
         """Keep the heap arrays a search grew, for the next search."""
+        if key.dtype != np.int64 or value.dtype != np.int64 or key.shape != value.shape:
+            raise InvalidInput("heap arrays must be two int64 arrays of one length")
         self.heap_key, self.heap_value = key, value
 
 
@@ -276,10 +314,10 @@ def plan(
 
     padded_width = cpgm_map.shape[1] + 2
     search = cpgm_map.search_costs.reshape(-1)
+    if workspace.cancelled:
+        raise Cancelled("the workspace was cancelled", expanded=0)
     generation = workspace.prepare(search.size)
-    deadline_ns = 0
-    if params.timeout_ms is not None:
-        deadline_ns = _kernels.clock_ns() + math.ceil(params.timeout_ms * 1e6)
+    workspace.arm(params.timeout_ms)
 
     started = time.perf_counter()
     status, expanded, padded_path, heap_key, heap_value = _kernels.astar(
@@ -293,7 +331,7 @@ def plan(
         params.heuristic == "octile",
         params.diagonal,
         params.max_expansions or 0,
-        deadline_ns,
+        workspace.deadline,
         workspace.g,
         workspace.parent,
         workspace.stamp,
@@ -314,6 +352,8 @@ def plan(
             expanded=expanded,
             timeout_ms=params.timeout_ms,
         )
+    if status == _kernels.SEARCH_CANCELLED:
+        raise Cancelled("search cancelled", expanded=expanded)
     if status == _kernels.SEARCH_EXPANSION_LIMIT:
         raise ExpansionLimit(
             f"search stopped after {expanded} expansions",

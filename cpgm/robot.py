@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cpgm._validate import number
 from cpgm.errors import InvalidInput
 
 __all__ = ["Robot"]
@@ -29,7 +30,8 @@ class Robot:
     circumscribed_radius: float
 
     def __post_init__(self) -> None:
-        ri, rw = float(self.inscribed_radius), float(self.circumscribed_radius)
+        ri = number("inscribed_radius", self.inscribed_radius)
+        rw = number("circumscribed_radius", self.circumscribed_radius)
         if not (math.isfinite(ri) and math.isfinite(rw)):
             raise InvalidInput(
                 "robot radii must be finite", inscribed_radius=ri, circumscribed_radius=rw

@@ -11,6 +11,7 @@ import pytest
 
 import cpgm
 from cpgm import (
+    Cancelled,
     CellBlocked,
     Cpgm,
     CpgmError,
@@ -55,6 +56,7 @@ def cpgm_of(grid: npt.ArrayLike, radius: float = 0.0, resolution: float = 1.0) -
         (SearchLimit, (PlanningError, CpgmError)),
         (Timeout, (SearchLimit, PlanningError, CpgmError)),
         (ExpansionLimit, (SearchLimit, PlanningError, CpgmError)),
+        (Cancelled, (PlanningError, CpgmError)),
     ],
 )
 def test_hierarchy(error: type[CpgmError], bases: tuple[type[Exception], ...]) -> None:
@@ -155,6 +157,7 @@ def test_no_path_expands_every_reachable_cell() -> None:
     with pytest.raises(NoPath) as caught:
         plan(c, (0, 0), (2, 3))
     assert caught.value.details == {"expanded": 6}
+    assert caught.value.expanded == 6
 
 
 def test_no_path_through_a_fatal_zone() -> None:
@@ -232,11 +235,35 @@ def test_timeout_stops_a_large_search_near_its_deadline() -> None:
         {"timeout_ms": 0.0},
         {"timeout_ms": -1.0},
         {"timeout_ms": math.nan},
+        {"max_expansions": 2.5},
+        {"max_expansions": True},
+        {"mu1": "0.3", "mu2": 0.7},
+        {"gamma": "fast"},
+        {"timeout_ms": [1]},
     ],
 )
 def test_planner_params_reject_inconsistent_values(kwargs: dict[str, object]) -> None:
     with pytest.raises(InvalidInput):
         PlannerParams(**kwargs)  # type: ignore[arg-type]
+
+
+def test_non_numbers_are_invalid_input_everywhere() -> None:
+    for make in (
+        lambda: Robot("0.1", 0.2),  # type: ignore[arg-type]
+        lambda: CpgmParams(danger_factor=None),  # type: ignore[arg-type]
+        lambda: CpgmParams(decay="fast"),  # type: ignore[arg-type]
+        lambda: OccupancyMap.from_grid([[0]], resolution="1"),  # type: ignore[arg-type]
+        lambda: OccupancyMap.from_ros([0], 1.0, 1, 1.0),  # type: ignore[arg-type]
+    ):
+        with pytest.raises(InvalidInput):
+            make()
+
+
+def test_planner_params_are_stored_as_floats() -> None:
+    params = PlannerParams(mu1=1, mu2=0, gamma=2, timeout_ms=100)
+    assert [type(v) for v in (params.mu1, params.mu2, params.gamma, params.timeout_ms)] == [
+        float
+    ] * 4
 
 
 def test_mu_error_carries_the_weights() -> None:

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +20,7 @@ from hypothesis import strategies as st
 
 from cpgm import (
     MOTIONS,
+    Cancelled,
     Cpgm,
     CpgmParams,
     GoalBlocked,
@@ -238,6 +241,35 @@ def test_equal_f_prefers_the_deeper_node(traditional: PlannerParams) -> None:
     result = plan(c, (0, 0), (5, 17), params)
     assert result.metrics.cost == pytest.approx(5 * SQRT2 + 12, rel=1e-12)
     assert result.metrics.expanded == result.metrics.nodes == 18
+
+
+@pytest.mark.parametrize("goal", [(19, 12), (12, 19), (19, 19), (3, 17)])
+def test_tie_break_survives_rounding_noise_in_g(goal: tuple[int, int]) -> None:
+    # With mu1 = 0.3 the step costs 0.3 and 0.3 * sqrt(2) add up with rounding
+    # noise that differs between equal-cost paths; the tie-break must still see
+    # those f values as equal: one turn, and only the path's cells expanded.
+    c = cpgm_of(np.zeros((20, 20), np.int8))
+    result = plan(c, (0, 0), goal, PlannerParams(heuristic="octile"))
+    assert result.metrics.expanded == result.metrics.nodes
+    assert result.metrics.turns <= 1
+
+
+def test_cancel_from_another_thread_stops_the_search() -> None:
+    n = 1500
+    grid = np.zeros((n, n), np.int8)
+    grid[n // 2, :] = 1  # the goal is walled off: the search would visit every cell
+    c = cpgm_of(grid)
+    workspace = SearchWorkspace()
+    canceller = threading.Timer(0.05, workspace.cancel)
+    canceller.start()
+    started = time.monotonic()
+    with pytest.raises(Cancelled) as caught:
+        plan(c, (0, 0), (n - 1, n - 1), PlannerParams(timeout_ms=None), workspace=workspace)
+    canceller.join()
+    assert 0 < caught.value.expanded < (n // 2) * n
+    assert time.monotonic() - started < 5.0
+    with pytest.raises(Cancelled):  # a cancelled workspace stays cancelled
+        plan(c, (0, 0), (1, 1), PlannerParams(), workspace=workspace)
 
 
 def test_plan_world_takes_the_cells_holding_the_points() -> None:
@@ -469,7 +501,7 @@ def test_paths_are_valid_and_optimal(
     # The shared workspace has served maps of every size before: same answer as a
     # fresh one, and as one whose open list starts tiny and keeps growing.
     tiny = SearchWorkspace()
-    tiny.keep_heap(np.empty(9), np.empty(9, np.int64))
+    tiny.keep_heap(np.empty(9, np.int64), np.empty(9, np.int64))
     for workspace in (SearchWorkspace(), tiny):
         again = plan(c, start, goal, params, workspace=workspace)
         np.testing.assert_array_equal(again.cells, cells)
@@ -531,7 +563,7 @@ def test_workspace_heap_grows_and_is_kept() -> None:
     # heap fills up, and must still find exactly what a roomy heap finds.
     c = random_cpgm(3, (60, 70))
     workspace = SearchWorkspace()
-    workspace.keep_heap(np.empty(9), np.empty(9, np.int64))
+    workspace.keep_heap(np.empty(9, np.int64), np.empty(9, np.int64))
     outcome = plan_or_error(c, workspace)
     assert outcome == plan_or_error(c, None)
     assert outcome[0] != "no path"

@@ -157,6 +157,10 @@ class ByteLRUCache:
         if nbytes > self.max_bytes:
             self._listener.cache_event(key[0], "uncacheable")
             return
+        replaced = self._entries.pop(key, None)
+        if replaced is not None:
+            # A put() of the key while get_or_build() built it: replace, don't count it twice.
+            self._bytes -= replaced.nbytes
         self._entries[key] = _Entry(value, nbytes)
         self._bytes += nbytes
         while self._bytes > self.max_bytes:

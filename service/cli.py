@@ -5,10 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import signal
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from types import FrameType
 
 import cpgm
 
@@ -89,8 +91,17 @@ def _serve() -> int:
         access_log=False,
         timeout_graceful_shutdown=5,
     )
+    # After a graceful shutdown uvicorn re-raises the SIGTERM/SIGINT it caught, to
+    # the handler that was there before it: with the default one the process would
+    # die "killed by SIGTERM" (-15) after stopping cleanly. Exit 0 instead.
+    for stop_signal in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(stop_signal, _exit_cleanly)
     uvicorn.Server(config).run()
     return 0
+
+
+def _exit_cleanly(signum: int, frame: FrameType | None) -> None:
+    raise SystemExit(0)
 
 
 def _plan(args: argparse.Namespace) -> int:

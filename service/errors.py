@@ -6,6 +6,7 @@ gets the same code, status and body over HTTP and over zenoh.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -108,7 +109,22 @@ def describe(exc: BaseException) -> ErrorInfo:
     if isinstance(exc, Overloaded):
         headers["Retry-After"] = str(exc.retry_after_s)
         details.setdefault("retry_after_s", exc.retry_after_s)
-    return ErrorInfo(code, status, message, details, headers)
+    return ErrorInfo(code, status, message, _json_safe(details), headers)
+
+
+def _json_safe(value: Any) -> Any:
+    """``value`` with non-finite floats as ``None``: JSON has no NaN or infinity.
+
+    Details echo the inputs that failed (say, a radius that overflowed to NaN);
+    ``json.dumps`` would write them as ``NaN``, which JSON parsers reject.
+    """
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {key: _json_safe(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(item) for item in value]
+    return value
 
 
 def _validation_errors(exc: pydantic.ValidationError) -> list[dict[str, Any]]:

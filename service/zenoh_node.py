@@ -12,10 +12,12 @@ An optional query attachment is a JSON object ``{"api_key": ..., "request_id": .
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import threading
 import uuid
+from concurrent.futures import Future
 from typing import Any
 
 import zenoh
@@ -93,7 +95,20 @@ class ZenohNode:
             try:
                 payload = None if query.payload is None else query.payload.to_bytes()
                 api_key, request_id = _read_attachment(query.attachment, request_id)
-                self._pool.submit(self._answer, query, route, key, payload, api_key, request_id)
+                answer = self._pool.submit(
+                    self._service.handle,
+                    route,
+                    payload,
+                    transport="zenoh",
+                    api_key=api_key,
+                    request_id=request_id,
+                )
+                # Reply from a done-callback: it runs after the pool's own, which gives the
+                # worker's place back, so a querier that sends its next query as soon as it
+                # has this reply is not refused (OVERLOADED) on account of this one.
+                answer.add_done_callback(
+                    functools.partial(self._answer, query, route, key, request_id)
+                )
             except (Overloaded, RequestValidationError, RuntimeError) as exc:
                 # RuntimeError: the pool is shutting down.
                 error = exc if not isinstance(exc, RuntimeError) else Overloaded("shutting down")
@@ -103,17 +118,14 @@ class ZenohNode:
         return on_query
 
     def _answer(
-        self,
-        query: zenoh.Query,
-        route: Route,
-        key: str,
-        payload: bytes | None,
-        api_key: str | None,
-        request_id: str,
+        self, query: zenoh.Query, route: Route, key: str, request_id: str, answer: Future[Reply]
     ) -> None:
-        reply = self._service.handle(
-            route, payload, transport="zenoh", api_key=api_key, request_id=request_id
-        )
+        if answer.cancelled():  # dropped from the queue by a shutdown
+            reply = self._service.reject(
+                Overloaded("shutting down"), route, transport="zenoh", request_id=request_id
+            )
+        else:
+            reply = answer.result()  # handle() turns every failure into an error reply
         _send(query, key, reply)
 
 

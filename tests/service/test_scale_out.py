@@ -30,7 +30,7 @@ import zenoh
 REPO = Path(__file__).resolve().parents[2]
 STREAM = 240
 KILL_AT = 80
-QUERY_TIMEOUT_S = 2.0
+QUERY_TIMEOUT_S = 5.0
 
 GRID = [[1 if (r % 6 == 3 and c % 8 != 0) else 0 for c in range(24)] for r in range(18)]
 
@@ -114,9 +114,14 @@ def _ask(session: zenoh.Session, body: dict[str, Any]) -> dict[str, Any] | None:
     for reply in session.get(
         "cpgm/plan", payload=json.dumps(body).encode(), timeout=QUERY_TIMEOUT_S
     ):
-        sample = reply.ok if reply.ok is not None else reply.err
-        if sample is not None:
-            answer: dict[str, Any] = json.loads(sample.payload.to_bytes())
+        if reply.ok is not None:
+            answer: dict[str, Any] = json.loads(reply.ok.payload.to_bytes())
+            return answer
+        if reply.err is not None:
+            try:
+                answer = json.loads(reply.err.payload.to_bytes())
+            except ValueError:
+                return None  # zenoh's own "Timeout" error: no replica answered
             return answer
     return None
 

@@ -1,0 +1,280 @@
+"""The ``cpgm`` command: ``plan`` on map files, ``warmup``, and ``serve`` as a real process."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import zenoh
+
+import cpgm
+from service.cli import main
+from tests.service.support import (
+    MOVINGAI_DIR,
+    REPO,
+    LiveServer,
+    clean_environment,
+    command,
+    plan_body,
+    wait_for_queryable,
+    zenoh_ask,
+    zenoh_client_config,
+    zenoh_replies,
+)
+
+MOVINGAI_MAP = MOVINGAI_DIR / "random-32-32-20.map"
+MOVINGAI_SCEN = MOVINGAI_DIR / "random-32-32-20-random-1.scen"
+
+
+def run_plan(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
+    code = main(["plan", *args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def scenarios(count: int) -> list[tuple[tuple[int, int], tuple[int, int], float]]:
+    """``count`` scenarios spread over the file: (start, goal) as (row, col), optimal length."""
+    if not MOVINGAI_SCEN.is_file():
+        pytest.skip(f"MovingAI benchmark data not found at {MOVINGAI_DIR}")
+    lines = [line.split("\t") for line in MOVINGAI_SCEN.read_text().splitlines()[1:] if line]
+    picked = lines[:: max(1, len(lines) // count)][:count]
+    # Columns: bucket, map, width, height, start x, start y, goal x, goal y, optimal length.
+    return [((int(f[5]), int(f[4])), (int(f[7]), int(f[6])), float(f[8])) for f in picked]
+
+
+# ------------------------------------------------------------------ cpgm plan
+def test_plan_on_a_movingai_map_finds_the_benchmarks_optimal_lengths(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # A point robot with mu1 = 1, mu2 = 0 is plain shortest-path A*: the benchmark's optimum.
+    for start, goal, optimal in scenarios(8):
+        code, out, err = run_plan(
+            capsys,
+            str(MOVINGAI_MAP),
+            "--start",
+            *map(str, start),
+            "--goal",
+            *map(str, goal),
+            "--radius",
+            "0",
+            "--mu1",
+            "1",
+            "--mu2",
+            "0",
+            "--json",
+        )
+        assert code == 0, err
+        document = json.loads(out)
+        cells = document["path"]["cells"]
+        assert cells[0] == list(start)
+        assert cells[-1] == list(goal)
+        assert document["metrics"]["length_cells"] == pytest.approx(optimal, abs=1e-6)
+        assert document["metrics"]["cost"] == pytest.approx(optimal, abs=1e-6)
+        assert document["metrics"]["optimal"] is True
+        # MovingAI: resolution 1 m, origin 0: a pose is the cell centre.
+        first = document["path"]["poses"][0]
+        assert (first["x"], first["y"]) == (start[1] + 0.5, start[0] + 0.5)
+
+
+def test_plan_prints_a_readable_summary_without_json(capsys: pytest.CaptureFixture[str]) -> None:
+    (start, goal, _), *_ = scenarios(1)
+    code, out, _ = run_plan(
+        capsys,
+        str(MOVINGAI_MAP),
+        "--start",
+        *map(str, start),
+        "--goal",
+        *map(str, goal),
+        "--radius",
+        "0.2",
+    )
+    assert code == 0
+    assert "path: " in out
+    assert f"{start[0]},{start[1]}" in out.split("path: ")[1]
+    assert "length_m" in out
+
+
+def write_ros_map(directory: Path) -> tuple[Path, list[list[int]]]:
+    """A map_server map (trinary PGM + YAML) and the grid it stands for, rows from the bottom.
+
+    The image (top row first) has a wall with a gap in column 4 and an unknown patch.
+    """
+    free, wall, unknown = 254, 0, 128
+    image = np.full((6, 10), free, dtype=np.uint8)
+    image[:, 4] = wall
+    image[4, 4] = free  # the gap, in the 5th image row from the top
+    image[0:2, 7:9] = unknown
+    (directory / "floor.pgm").write_bytes(b"P5\n10 6\n255\n" + image.tobytes())
+    (directory / "floor.yaml").write_text(
+        "image: floor.pgm\nresolution: 0.1\norigin: [-1.0, -0.5, 0.0]\n"
+        "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
+    # The image's top row is the map's last row (map_server convention).
+    codes = {free: 0, wall: 1, unknown: -1}
+    grid = [[codes[int(v)] for v in row] for row in image[::-1]]
+    return directory / "floor.yaml", grid
+
+
+def test_plan_on_a_ros_yaml_and_pgm_through_the_console_script(tmp_path: Path) -> None:
+    yaml_path, grid = write_ros_map(tmp_path)
+    # World points: x = -1.0 + (col + 0.5) * 0.1, y = -0.5 + (row + 0.5) * 0.1.
+    start_xy, goal_xy = (-0.85, -0.35), (-0.05, 0.05)  # cells [1, 1] and [5, 9]
+    script = Path(sys.executable).parent / "cpgm"
+    argv = [str(script)] if script.exists() else list(command())
+    result = subprocess.run(
+        [
+            *argv,
+            "plan",
+            str(yaml_path),
+            "--start-xy",
+            *map(str, start_xy),
+            "--goal-xy",
+            *map(str, goal_xy),
+            "--radius",
+            "0.0",
+            "--json",
+        ],
+        cwd=tmp_path,
+        env=clean_environment(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    document = json.loads(result.stdout)
+
+    occupancy = cpgm.OccupancyMap.from_grid(grid, 0.1, (-1.0, -0.5, 0.0))
+    expected = cpgm.plan(cpgm.build_cpgm(occupancy, cpgm.Robot.circle(0.0)), (1, 1), (5, 9))
+    assert document["map_id"] == occupancy.map_id
+    assert document["path"]["cells"] == expected.cells.tolist()
+    assert document["path"]["cells"][0] == [1, 1]
+    assert document["path"]["cells"][-1] == [5, 9]
+    # The unknown patch (map rows 4-5, columns 7-8) counts as an obstacle: never entered.
+    assert not [c for c in document["path"]["cells"] if c[0] >= 4 and 7 <= c[1] <= 8]
+    # The wall (map column 4) is crossed only at the gap: image row 4 from the top = map row 1.
+    assert [cell for cell in document["path"]["cells"] if cell[1] == 4] == [[1, 4]]
+    for pose, (row, col) in zip(document["path"]["poses"], document["path"]["cells"], strict=True):
+        assert pose["x"] == pytest.approx(-1.0 + (col + 0.5) * 0.1)
+        assert pose["y"] == pytest.approx(-0.5 + (row + 0.5) * 0.1)
+
+
+def test_plan_reports_planning_errors_and_missing_files(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    yaml_path, _ = write_ros_map(tmp_path)
+    code, out, err = run_plan(
+        capsys, str(yaml_path), "--start", "0", "99", "--goal", "1", "1", "--radius", "0"
+    )
+    assert code == 2
+    assert out == ""
+    assert "outside" in err
+    # Map cell [0, 4] is the wall (the image's bottom row).
+    code, _, err = run_plan(
+        capsys, str(yaml_path), "--start", "1", "1", "--goal", "0", "4", "--radius", "0"
+    )
+    assert code == 2
+    assert "obstacle" in err
+    code, _, err = run_plan(
+        capsys,
+        str(tmp_path / "nope.yaml"),
+        "--start",
+        "0",
+        "0",
+        "--goal",
+        "1",
+        "1",
+        "--radius",
+        "0",
+    )
+    assert code == 2
+    assert "nope.yaml" in err
+
+
+def test_warmup_command() -> None:
+    result = subprocess.run(
+        [*command("warmup")],
+        cwd=REPO,
+        env=clean_environment(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "kernels ready" in result.stdout
+
+
+# ------------------------------------------------------------------ cpgm serve
+def test_sigterm_stops_the_server_promptly_with_its_zenoh_session_closed(tmp_path: Path) -> None:
+    server = LiveServer(tmp_path)
+    try:
+        server.wait_ready()
+        with zenoh.open(zenoh_client_config(server.endpoint)) as session:
+            wait_for_queryable(session, "cpgm/plan")
+            assert zenoh_ask(session, "cpgm/plan", json.dumps(plan_body()).encode()).ok
+            code = server.stop(timeout_s=10)
+            assert code == 0, server.log_text()
+            # The process is gone and its session with it: a query now finds nobody.
+            assert zenoh_replies(session, "cpgm/plan", b"{}", timeout_s=2) == []
+    finally:
+        if server.process.poll() is None:
+            server.process.kill()
+    messages = [record.get("msg") for record in server.log_records()]
+    assert "Application shutdown complete." in messages
+    # Both ports are free again.
+    with zenoh.open(listen_only(server.endpoint)):
+        pass
+
+
+def listen_only(endpoint: str) -> zenoh.Config:
+    config = zenoh.Config()
+    config.insert_json5("mode", '"peer"')
+    config.insert_json5("listen/endpoints", json.dumps([endpoint]))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    return config
+
+
+def test_readyz_is_503_until_a_cold_start_has_compiled_the_kernels(tmp_path: Path) -> None:
+    # An empty numba cache: the kernels compile for seconds after HTTP is up.
+    cache = tmp_path / "numba-cache"
+    cache.mkdir()
+    server = LiveServer(tmp_path, env={"NUMBA_CACHE_DIR": str(cache)})
+    try:
+        server.wait_listening()
+        starting = server.get("/readyz")
+        assert starting.status_code == 503
+        assert starting.json()["status"] == "starting"
+        assert starting.json()["kernels"] is False
+        server.wait_ready()
+        assert server.get("/readyz").json() == {"status": "ready", "kernels": True, "zenoh": True}
+        assert any(cache.rglob("*.nbi")), "the kernels were not compiled into the empty cache"
+    finally:
+        # SIGINT (Ctrl-C) stops it as cleanly as SIGTERM.
+        code = server.stop(timeout_s=10, sig=signal.SIGINT)
+    assert code == 0, server.log_text()
+
+
+def test_a_taken_zenoh_port_fails_the_start_at_once(
+    live_server: LiveServer, tmp_path: Path
+) -> None:
+    clash = LiveServer(tmp_path, env={"CPGM_ZENOH_LISTEN": json.dumps([live_server.endpoint])})
+    try:
+        code = clash.process.wait(60)
+    finally:
+        if clash.process.poll() is None:
+            clash.process.kill()
+            clash.process.wait(10)
+    assert code != 0
+    live_server.assert_running()  # the first server is not disturbed
+    assert live_server.get("/readyz").status_code == 200
+
+
+def test_the_console_script_is_installed() -> None:
+    assert shutil.which("cpgm", path=str(Path(sys.executable).parent)) is not None

@@ -5,12 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import signal
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from types import FrameType
 
 import cpgm
 
@@ -72,36 +70,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _serve() -> int:
-    import uvicorn  # noqa: PLC0415 - only the server needs it
+    from service.server import serve  # noqa: PLC0415 - only the server needs uvicorn
 
-    from service.http import create_app  # noqa: PLC0415
-    from service.logs import configure_logging  # noqa: PLC0415
-    from service.settings import Settings  # noqa: PLC0415
-
-    settings = Settings()
-    configure_logging(settings.log_level, settings.log_format)
-    config = uvicorn.Config(
-        create_app(settings),
-        host=settings.http_host,
-        port=settings.http_port,
-        loop="uvloop",
-        http="httptools",
-        lifespan="on",
-        log_config=None,
-        access_log=False,
-        timeout_graceful_shutdown=5,
-    )
-    # After a graceful shutdown uvicorn re-raises the SIGTERM/SIGINT it caught, to
-    # the handler that was there before it: with the default one the process would
-    # die "killed by SIGTERM" (-15) after stopping cleanly. Exit 0 instead.
-    for stop_signal in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(stop_signal, _exit_cleanly)
-    uvicorn.Server(config).run()
+    serve()
     return 0
-
-
-def _exit_cleanly(signum: int, frame: FrameType | None) -> None:
-    raise SystemExit(0)
 
 
 def _plan(args: argparse.Namespace) -> int:

@@ -49,7 +49,7 @@ class Unauthorized(ServiceError):
 
 
 class Overloaded(ServiceError):
-    """Every worker is busy and the queue is full."""
+    """Every worker is busy and the queue is full, or the service is shutting down."""
 
     retry_after_s = 1
 
@@ -69,6 +69,8 @@ ERROR_TABLE: dict[type[Exception], tuple[str, int]] = {
     cpgm.NoPath: ("NO_PATH", 422),
     cpgm.Timeout: ("TIMEOUT", 422),
     cpgm.ExpansionLimit: ("EXPANSION_LIMIT", 422),
+    # A search is cancelled only when the service shuts down: retry elsewhere.
+    cpgm.Cancelled: ("OVERLOADED", 503),
     MapNotFound: ("MAP_NOT_FOUND", 404),
     PayloadTooLarge: ("PAYLOAD_TOO_LARGE", 413),
     Unauthorized: ("UNAUTHORIZED", 401),
@@ -106,9 +108,9 @@ def describe(exc: BaseException) -> ErrorInfo:
         message, details = exc.message, dict(exc.details)
     else:
         message, details = "internal error", {"type": type(exc).__name__}
-    if isinstance(exc, Overloaded):
-        headers["Retry-After"] = str(exc.retry_after_s)
-        details.setdefault("retry_after_s", exc.retry_after_s)
+    if status == 503:
+        headers["Retry-After"] = str(Overloaded.retry_after_s)
+        details.setdefault("retry_after_s", Overloaded.retry_after_s)
     return ErrorInfo(code, status, message, _json_safe(details), headers)
 
 

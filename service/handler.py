@@ -81,6 +81,9 @@ class PlanningService:
         self.cache = cache
         self.metrics = metrics
         self._workspaces = threading.local()
+        self._every_workspace: list[cpgm.SearchWorkspace] = []
+        self._workspace_lock = threading.Lock()
+        self._closing = False
         self._api_key = (
             settings.api_key.get_secret_value().encode() if settings.api_key is not None else None
         )
@@ -232,8 +235,9 @@ class PlanningService:
         if trace.cache_cpgm == "miss":
             trace.build_ms = costmap.build_ms
         # Keep the map at least as fresh as its CPGMs, so that a cached CPGM's
-        # map_id always resolves (the LRU evicts the CPGM first).
-        self.cache.touch(("map", occupancy.map_id))
+        # map_id always resolves: the LRU evicts the CPGM first. (put, not touch:
+        # inserting the CPGM may just have evicted the map.)
+        self.cache.put(("map", occupancy.map_id), occupancy, occupancy.nbytes)
         return costmap
 
     def _cached_map(self, map_id: str) -> cpgm.OccupancyMap:
@@ -252,10 +256,22 @@ class PlanningService:
             return cast(cpgm.OccupancyMap, known), "hit"
         return cast(cpgm.OccupancyMap, self.cache.put(key, occupancy, occupancy.nbytes)), "miss"
 
+    def shutdown(self) -> None:
+        """Cancel running searches and refuse new ones, so the process can stop promptly."""
+        with self._workspace_lock:
+            self._closing = True
+            for workspace in self._every_workspace:
+                workspace.cancel()
+
     def _workspace(self) -> cpgm.SearchWorkspace:
+        """This worker thread's workspace (one per thread, reused by every search)."""
         workspace: cpgm.SearchWorkspace | None = getattr(self._workspaces, "workspace", None)
         if workspace is None:
             workspace = self._workspaces.workspace = cpgm.SearchWorkspace()
+            with self._workspace_lock:
+                self._every_workspace.append(workspace)
+                if self._closing:
+                    workspace.cancel()
         return workspace
 
     # ------------------------------------------------------------------ record

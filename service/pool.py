@@ -31,6 +31,7 @@ class WorkerPool:
         self._executor = ThreadPoolExecutor(workers, thread_name_prefix="cpgm-worker")
         self._lock = threading.Lock()
         self._admitted = 0
+        self._closed = False
         self.on_change: Callable[[int], None] = lambda admitted: None
 
     @property
@@ -39,8 +40,10 @@ class WorkerPool:
         return self._admitted
 
     def submit(self, fn: Callable[P, T], /, *args: P.args, **kwargs: P.kwargs) -> Future[T]:
-        """Run ``fn`` on a worker; raise :class:`Overloaded` when the pool is full."""
+        """Run ``fn`` on a worker; raise :class:`Overloaded` when full or shut down."""
         with self._lock:
+            if self._closed:
+                raise Overloaded("the service is shutting down", shutting_down=True)
             if self._admitted >= self.capacity:
                 raise Overloaded(
                     "all planning workers are busy and the queue is full",
@@ -63,7 +66,9 @@ class WorkerPool:
         return await asyncio.wrap_future(self.submit(fn, *args, **kwargs))
 
     def shutdown(self) -> None:
-        """Drop waiting work; running work finishes (searches stop at their deadline)."""
+        """Refuse new work and drop waiting work; running work finishes (cancel it first)."""
+        with self._lock:
+            self._closed = True
         self._executor.shutdown(wait=False, cancel_futures=True)
 
     def _release(self, _future: Future[T] | None) -> None:

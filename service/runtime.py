@@ -59,8 +59,10 @@ class ServiceRuntime:
             log.info("ready")
 
     def close(self) -> None:
+        """Stop: cancel running searches, close the zenoh session, drop queued work."""
         self._closed.set()
         self.metrics.ready.set(0)
+        self.service.shutdown()
         if self.zenoh is not None:
             self.zenoh.close()
         self.pool.shutdown()

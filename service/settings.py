@@ -55,6 +55,9 @@ class Settings(BaseSettings):
     max_timeout_ms: float = Field(
         60_000.0, gt=0, description="Upper bound of planner.timeout_ms (also used for null)."
     )
+    shutdown_grace_s: float = Field(
+        2.0, ge=0, description="After SIGTERM, searches still running this long are cancelled."
+    )
     api_key: SecretStr | None = Field(
         None, description="When set, /plan and /maps require it (header X-API-Key)."
     )

@@ -109,10 +109,8 @@ class ZenohNode:
                 answer.add_done_callback(
                     functools.partial(self._answer, query, route, key, request_id)
                 )
-            except (Overloaded, RequestValidationError, RuntimeError) as exc:
-                # RuntimeError: the pool is shutting down.
-                error = exc if not isinstance(exc, RuntimeError) else Overloaded("shutting down")
-                reply = self._service.reject(error, route, transport="zenoh", request_id=request_id)
+            except (Overloaded, RequestValidationError) as exc:
+                reply = self._service.reject(exc, route, transport="zenoh", request_id=request_id)
                 _send(query, key, reply)
 
         return on_query
@@ -122,7 +120,10 @@ class ZenohNode:
     ) -> None:
         if answer.cancelled():  # dropped from the queue by a shutdown
             reply = self._service.reject(
-                Overloaded("shutting down"), route, transport="zenoh", request_id=request_id
+                Overloaded("the service is shutting down", shutting_down=True),
+                route,
+                transport="zenoh",
+                request_id=request_id,
             )
         else:
             reply = answer.result()  # handle() turns every failure into an error reply

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import base64
 import json
 import shutil
 import signal
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
+import httpx
 import numpy as np
 import pytest
 import zenoh
@@ -21,8 +25,10 @@ from tests.service.support import (
     LiveServer,
     clean_environment,
     command,
+    metric_value,
     plan_body,
     wait_for_queryable,
+    wait_until,
     zenoh_ask,
     zenoh_client_config,
     zenoh_replies,
@@ -259,6 +265,54 @@ def test_readyz_is_503_until_a_cold_start_has_compiled_the_kernels(tmp_path: Pat
         # SIGINT (Ctrl-C) stops it as cleanly as SIGTERM.
         code = server.stop(timeout_s=10, sig=signal.SIGINT)
     assert code == 0, server.log_text()
+
+
+def test_sigterm_during_a_long_search_stops_at_once(tmp_path: Path) -> None:
+    # The goal is walled off in a 4000 x 4000 map: the search would visit 16 M
+    # cells (seconds), and its timeout is a minute. SIGTERM cancels it.
+    server = LiveServer(tmp_path)
+    n = 4000
+    walled = np.zeros((n, n), np.int8)
+    walled[n - 3, :] = 1
+    body = {
+        "map": {
+            "data": base64.b64encode(walled.tobytes()).decode(),
+            "width": n,
+            "height": n,
+            "resolution": 0.05,
+            "occupied_threshold": 1,
+        },
+        "robot": {"radius": 0.0},
+        "planner": {"timeout_ms": 60000},
+        "start": {"cell": [0, 0]},
+        "goal": {"cell": [n - 1, n - 1]},
+    }
+    answers: list[int] = []
+    try:
+        server.wait_ready()
+        asking = threading.Thread(
+            target=lambda: answers.append(
+                httpx.post(f"{server.url}/plan", json=body, timeout=60).status_code
+            )
+        )
+        asking.start()
+        wait_until(
+            lambda: metric_value(server.get("/metrics").text, "cpgm_pool_admitted") >= 1,
+            30,
+            "the plan to start",
+        )
+        time.sleep(0.5)  # well into the search
+        stopped = time.monotonic()
+        code = server.stop(timeout_s=10)
+        took = time.monotonic() - stopped
+        asking.join(30)
+    finally:
+        if server.process.poll() is None:
+            server.process.kill()
+    assert code == 0, server.log_text()
+    assert took < 8, f"SIGTERM took {took:.1f} s with a search running"
+    # The cancelled request is answered (OVERLOADED, retry elsewhere) or cut off.
+    assert answers in ([503], []), (answers, server.log_text()[-3000:])
 
 
 def test_a_taken_zenoh_port_fails_the_start_at_once(

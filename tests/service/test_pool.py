@@ -116,6 +116,7 @@ def test_shutdown_drops_waiting_work_and_refuses_new_work(gate: threading.Event)
     assert waiting.cancelled()
     gate.set()
     assert running.result(10) is True
-    with pytest.raises(RuntimeError):
+    with pytest.raises(Overloaded) as refused:
         pool.submit(lambda: None)
+    assert refused.value.details == {"shutting_down": True}
     assert pool.admitted == 0

@@ -1,0 +1,73 @@
+"""Run the service under uvicorn (what ``cpgm serve`` does), with a prompt, clean stop.
+
+On SIGTERM or SIGINT uvicorn stops accepting connections and lets requests in
+flight finish. Searches still running ``shutdown_grace_s`` later are cancelled:
+they answer OVERLOADED (retry elsewhere) instead of holding the process up to
+their own timeout, and the process then exits with status 0.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from types import FrameType
+
+import uvicorn
+from fastapi import FastAPI
+
+from service.http import create_app
+from service.logs import configure_logging
+from service.runtime import ServiceRuntime
+from service.settings import Settings
+
+__all__ = ["serve"]
+
+# uvicorn's own limit for requests in flight; it cancels what is left after it.
+_UVICORN_MARGIN_S = 3.0
+
+
+class _PlanningServer(uvicorn.Server):
+    def __init__(self, config: uvicorn.Config, app: FastAPI, grace_s: float) -> None:
+        super().__init__(config)
+        self._app = app
+        self._grace_s = grace_s
+
+    def handle_exit(self, sig: int, frame: FrameType | None) -> None:
+        if not self.should_exit:
+            timer = threading.Timer(self._grace_s, self._cancel_searches)
+            timer.daemon = True
+            timer.start()
+        super().handle_exit(sig, frame)
+
+    def _cancel_searches(self) -> None:
+        runtime: ServiceRuntime | None = getattr(self._app.state, "runtime", None)
+        if runtime is not None:
+            runtime.service.shutdown()
+
+
+def serve(settings: Settings | None = None) -> None:
+    """Serve HTTP and zenoh until SIGTERM or SIGINT."""
+    settings = settings or Settings()
+    configure_logging(settings.log_level, settings.log_format)
+    app = create_app(settings)
+    config = uvicorn.Config(
+        app,
+        host=settings.http_host,
+        port=settings.http_port,
+        loop="uvloop",
+        http="httptools",
+        lifespan="on",
+        log_config=None,
+        access_log=False,
+        timeout_graceful_shutdown=int(settings.shutdown_grace_s + _UVICORN_MARGIN_S),
+    )
+    # After a graceful shutdown uvicorn re-raises the SIGTERM/SIGINT it caught, to
+    # the handler that was there before it: with the default one the process would
+    # die "killed by SIGTERM" (-15) after stopping cleanly. Exit 0 instead.
+    for stop_signal in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(stop_signal, _exit_cleanly)
+    _PlanningServer(config, app, settings.shutdown_grace_s).run()
+
+
+def _exit_cleanly(signum: int, frame: FrameType | None) -> None:
+    raise SystemExit(0)

@@ -52,6 +52,9 @@ _KEY_DROPPED_BITS = 16
 
 # The clock is read once per this many expansions (a power of two, used as a mask).
 _CLOCK_EVERY = 4096
+# The squared distance [cells^2] standing for "no blocked cell within reach":
+# larger than any real one (maps are far below 2^20 cells across).
+_NONE_NEAR = 1 << 40
 # Squared distances below this are classified through a lookup table.
 _LUT_SIZE_MAX = 1 << 16
 # A window wider than this many cells switches the row pass to the lower envelope.
@@ -104,7 +107,7 @@ def _classify(
     """
     if d2 == 0:
         return ZONE_OBSTACLE, 1.0, 0.0
-    if d2 > thresholds[2]:
+    if d2 >= _NONE_NEAR or d2 > thresholds[2]:
         return ZONE_SAFE, 0.0 if exponential else zone_values[2], np.inf
     distance_cells = math.sqrt(d2)
     if d2 <= thresholds[0]:
@@ -194,7 +197,7 @@ def _build_layers(
     """
     height, width = blocked.shape
     vertical_cap = min(window, height - 1) + 1  # "no blocked cell within reach"
-    none_near = np.int64(1) << 40
+    none_near = np.int64(_NONE_NEAR)
 
     lut_size = min((window + 1) * (window + 1), _LUT_SIZE_MAX)
     lut_zone = np.empty(lut_size, np.uint8)

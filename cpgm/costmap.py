@@ -217,7 +217,9 @@ def zone_thresholds(robot: Robot, params: CpgmParams, resolution: float) -> npt.
     """Squared upper limits [cells^2] of zones fatal, danger, caution, tolerance included."""
     rw_cells = robot.circumscribed_radius / resolution
     factors = np.array([1.0, params.danger_factor, params.safe_factor])
-    return np.asarray((factors * rw_cells) ** 2 * (1.0 + BOUNDARY_TOLERANCE), dtype=np.float64)
+    with np.errstate(over="ignore"):  # an absurdly large robot: every limit is inf
+        limits = (factors * rw_cells) ** 2 * (1.0 + BOUNDARY_TOLERANCE)
+    return np.asarray(limits, dtype=np.float64)
 
 
 def build_cpgm(occupancy: OccupancyMap, robot: Robot, params: CpgmParams | None = None) -> Cpgm:

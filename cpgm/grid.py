@@ -43,6 +43,8 @@ _MAP_ID_MAGIC = b"cpgm.map.v1\x00"
 # A world coordinate within this many cells of a cell edge is snapped onto the
 # edge, so that 0.15 m at 0.05 m/cell lands in cell 3 as the exact value does.
 _EDGE_SNAP_CELLS = 1e-9
+_FAR_CELLS = float(2**62)
+_MAX_PADDED_CELLS = 2**31
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,6 +85,8 @@ def _check_unknown(unknown: str) -> UnknownPolicy:
 
 
 def _snap_floor(value: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
+    # Far-away points stay far away (and out of bounds) without overflowing int64.
+    value = np.clip(value, -_FAR_CELLS, _FAR_CELLS)
     nearest = np.round(value)
     snapped = np.where(np.abs(value - nearest) <= _EDGE_SNAP_CELLS, nearest, value)
     return np.floor(snapped).astype(np.int64)
@@ -126,6 +130,9 @@ class OccupancyMap:
         cells = np.array(cells, dtype=np.int8, order="C", copy=True)
         if cells.ndim != 2 or cells.shape[0] == 0 or cells.shape[1] == 0:
             raise InvalidInput("a map needs at least one row and one column", shape=cells.shape)
+        if (cells.shape[0] + 2) * (cells.shape[1] + 2) >= _MAX_PADDED_CELLS:
+            # The search packs cell indices, border included, into 31 bits.
+            raise InvalidInput("map has too many cells", shape=list(cells.shape))
         cells.setflags(write=False)
         self.cells: npt.NDArray[np.int8] = cells
         self.resolution: float = _check_resolution(resolution)
@@ -321,7 +328,8 @@ class OccupancyMap:
         if yaw != 0.0:
             cos, sin = math.cos(yaw), math.sin(yaw)
             dx, dy = cos * dx + sin * dy, -sin * dx + cos * dy
-        rc = _snap_floor(np.array([dy, dx]) / self.resolution)
+        with np.errstate(over="ignore"):
+            rc = _snap_floor(np.array([dy, dx]) / self.resolution)
         return (int(rc[0]), int(rc[1]))
 
     def __repr__(self) -> str:

@@ -13,6 +13,8 @@ from cpgm.errors import InvalidInput
 
 __all__ = ["Robot"]
 
+_FOOTPRINT_LIMIT_M = 1e6
+
 
 @dataclass(frozen=True, slots=True)
 class Robot:
@@ -69,6 +71,11 @@ class Robot:
             raise InvalidInput("footprint needs at least 3 points", points=len(vertices))
         if not bool(np.all(np.isfinite(vertices))):
             raise InvalidInput("footprint points must be finite")
+        if float(np.abs(vertices).max()) > _FOOTPRINT_LIMIT_M:
+            # Also keeps the area and distance arithmetic below from overflowing.
+            raise InvalidInput(
+                f"footprint points must lie within {_FOOTPRINT_LIMIT_M:g} m of the origin"
+            )
         starts, ends = vertices, np.roll(vertices, -1, axis=0)
         twice_area = float(np.sum(starts[:, 0] * ends[:, 1] - ends[:, 0] * starts[:, 1]))
         if abs(twice_area) <= 1e-12:

@@ -411,3 +411,27 @@ def test_cell_at_point_names_the_endpoint_it_resolves() -> None:
     assert start_error.value.details == {"point": [0.15, 0.0], "cell": [0, 3], "shape": [2, 3]}
     with pytest.raises(GoalOutOfBounds):
         cpgm.cell_at_point(occupancy, (0.0, -1e-6), "goal")
+
+
+# ------------------------------------------------------------- extreme numbers
+# pytest turns warnings into errors: none of these may make numpy warn either.
+def test_a_huge_footprint_is_invalid_input() -> None:
+    huge = 1e200
+    with pytest.raises(InvalidInput):
+        Robot.from_footprint([(huge, huge), (-huge, huge), (-huge, -huge), (huge, -huge)])
+
+
+def test_an_absurd_resolution_still_gives_the_right_zones() -> None:
+    # Rw / resolution overflows to inf: every cell near an obstacle is fatal, and
+    # a map without obstacles stays safe everywhere.
+    empty = build_cpgm(OccupancyMap.from_grid([[0, 0], [0, 0]], 5e-324), Robot.circle(0.1))
+    assert empty.zone.tolist() == [[0, 0], [0, 0]]
+    one = build_cpgm(OccupancyMap.from_grid([[0, 1], [0, 0]], 1e-300), Robot.circle(1e300))
+    assert one.zone.tolist() == [[3, 4], [3, 3]]
+
+
+def test_a_far_away_point_is_out_of_bounds_with_integer_cells() -> None:
+    occupancy = OccupancyMap.from_grid([[0, 0], [0, 0]], 0.05)
+    with pytest.raises(GoalOutOfBounds) as caught:
+        cpgm.cell_at_point(occupancy, (1e308, -1e308), "goal")
+    assert all(isinstance(v, int) for v in caught.value.details["cell"])

@@ -144,12 +144,10 @@ def test_non_finite_details_become_null_so_the_body_stays_json() -> None:
         assert strict_json(reply.body)["error"]["details"]["inscribed_radius"] is None
 
 
-@pytest.mark.filterwarnings("ignore:overflow:RuntimeWarning", "ignore:invalid:RuntimeWarning")
 def test_a_footprint_that_overflows_is_a_validation_error_in_valid_json(
     service: ServiceHandle,
 ) -> None:
-    # Finite coordinates whose squares overflow: the core's radii come out inf/NaN.
-    # (numpy warns about the overflow; in production that is only a log line.)
+    # Finite coordinates whose squares would overflow: refused before any arithmetic.
     huge = 1e200
     body = plan_body(
         robot={"footprint": [[huge, huge], [-huge, huge], [-huge, -huge], [huge, -huge]]}

@@ -61,10 +61,8 @@ CASES = [(path, method, GenerationMode.POSITIVE) for path, method in sorted(EXPE
 ]
 
 
-# Schema-valid but extreme floats (1e308 radii, footprints whose squares overflow) make
-# numpy warn inside the core; pytest would turn that into a 500 that production never
-# gives (there it is a log line), so those warnings are let through here.
-@pytest.mark.filterwarnings("ignore:overflow:RuntimeWarning", "ignore:invalid:RuntimeWarning")
+# Warnings stay errors: schema-valid extreme floats (1e308 radii, huge footprints,
+# far-away points) must not make the core warn either.
 @pytest.mark.parametrize(
     ("path", "method", "mode"), CASES, ids=[f"{m} {p} {g.value}" for p, m, g in CASES]
 )

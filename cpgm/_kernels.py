@@ -275,6 +275,32 @@ def _build_layers(
 
 
 # ------------------------------------------------------------------------- search
+@njit(cache=True, nogil=True, inline="always")
+def _sift_up(
+    heap_key: npt.NDArray[np.int64],
+    heap_value: npt.NDArray[np.int64],
+    position: npt.NDArray[np.int32],
+    i: int,
+    key: int | np.int64,
+    value: int | np.int64,
+) -> None:
+    """Put ``(key, value)`` at slot ``i`` or above, keeping ``position`` up to date."""
+    u = np.uint64
+    low32 = np.int64(0xFFFFFFFF)
+    while i > 0:
+        up = (i - 1) >> 1
+        if heap_key[u(up)] < key or (heap_key[u(up)] == key and heap_value[u(up)] >= value):
+            break
+        heap_key[u(i)] = heap_key[u(up)]
+        moved = heap_value[u(up)]
+        heap_value[u(i)] = moved
+        position[u(moved & low32)] = i
+        i = up
+    heap_key[u(i)] = key
+    heap_value[u(i)] = value
+    position[u(value & low32)] = i
+
+
 @njit(cache=True, nogil=True)
 def _astar(
     search: npt.NDArray[np.float32],
@@ -291,6 +317,7 @@ def _astar(
     g: npt.NDArray[np.float64],
     parent: npt.NDArray[np.int32],
     stamp: npt.NDArray[np.int32],
+    position: npt.NDArray[np.int32],
     generation: int,
     heap_key: npt.NDArray[np.int64],
     heap_value: npt.NDArray[np.int64],
@@ -299,24 +326,27 @@ def _astar(
 ) -> tuple[int, int, int]:
     """A* over the padded flat ``search`` costs (``inf`` = not passable).
 
-    ``stamp[i] == generation`` marks cell ``i`` open (its ``g`` and ``parent``
-    valid for this search) and ``generation + 1`` closed; older stamps mean
-    unseen, so the per-cell arrays are never cleared between searches.
+    ``stamp[i] == generation`` marks cell ``i`` open (its ``g``, ``parent`` and
+    heap ``position`` valid for this search) and ``generation + 1`` closed;
+    older stamps mean unseen, so the per-cell arrays are never cleared.
 
-    The open list is a binary heap of quantised ``f`` keys; each value packs the
-    float32 bits of ``g`` (monotonic for ``g >= 0``) above the 32-bit cell index,
-    so that on equal keys the deeper node comes first.
+    The open list is an indexed binary heap: a node whose ``g`` improves moves
+    up in place (decrease-key) rather than being pushed again, so no pop is
+    wasted on a stale duplicate. Keys are ``f`` quantised to ~1.5e-11 relative
+    (see ``_KEY_DROPPED_BITS``); each value packs the float32 bits of ``g``
+    above the 32-bit cell index, so on equal keys the deeper node comes first.
+    A pop walks the hole at the root down to a leaf along the smaller child
+    (Floyd), choosing the child without a branch, then sifts the last entry up.
 
     ``deadline[0]`` is read every ``_CLOCK_EVERY`` expansions: 0 means none, a
     positive value is a ``_monotonic_ns`` deadline (``SEARCH_TIMEOUT``), a
     negative one a cancellation from another thread (``SEARCH_CANCELLED``).
 
-    When the heap might overflow the
-    kernel returns ``SEARCH_HEAP_FULL`` before expanding: the caller grows the
-    heap and calls again with the returned ``size`` and ``expanded`` to resume.
-    (Growing inside the kernel would reassign arrays in the loop, which makes
-    numba reload them on every access: 60 % slower.) A fresh search passes
-    ``size = expanded = 0``.
+    When the heap might overflow the kernel returns ``SEARCH_HEAP_FULL`` before
+    expanding: the caller grows the heap and calls again with the returned
+    ``size`` and ``expanded`` to resume. (Growing inside the kernel would
+    reassign arrays in the loop, which makes numba reload them on every
+    access: 60 % slower.) A fresh search passes ``size = expanded = 0``.
 
     Returns ``(status, expanded, size)``.
     """
@@ -342,44 +372,34 @@ def _astar(
         stamp[u(start)] = opened
         heap_key[0] = 0
         heap_value[0] = start
+        position[u(start)] = 0
         size = 1
 
     while size > 0:
         if size + 8 > capacity:
             return SEARCH_HEAP_FULL, expanded, size
         node = heap_value[0] & low32
-        # Pop the root: sift the last entry down from the top.
         size -= 1
         if size > 0:
-            key = heap_key[u(size)]
-            value = heap_value[u(size)]
+            # Floyd's pop: walk the hole down to a leaf, then sift the last entry up.
             i = 0
-            while True:
-                child = 2 * i + 1
-                if child >= size:
-                    break
+            child = 1
+            while child < size:
                 right = child + 1
-                if right < size and (
-                    heap_key[u(right)] < heap_key[u(child)]
-                    or (
-                        heap_key[u(right)] == heap_key[u(child)]
-                        and heap_value[u(right)] > heap_value[u(child)]
+                if right < size:
+                    kc = heap_key[u(child)]
+                    kr = heap_key[u(right)]
+                    child += int(
+                        (kr < kc) | ((kr == kc) & (heap_value[u(right)] > heap_value[u(child)]))
                     )
-                ):
-                    child = right
-                if heap_key[u(child)] < key or (
-                    heap_key[u(child)] == key and heap_value[u(child)] > value
-                ):
-                    heap_key[u(i)] = heap_key[u(child)]
-                    heap_value[u(i)] = heap_value[u(child)]
-                    i = child
-                else:
-                    break
-            heap_key[u(i)] = key
-            heap_value[u(i)] = value
+                heap_key[u(i)] = heap_key[u(child)]
+                moved = heap_value[u(child)]
+                heap_value[u(i)] = moved
+                position[u(moved & low32)] = i
+                i = child
+                child = 2 * i + 1
+            _sift_up(heap_key, heap_value, position, i, heap_key[u(size)], heap_value[u(size)])
 
-        if stamp[u(node)] == closed:
-            continue  # a stale duplicate: this node's best entry came out earlier
         stamp[u(node)] = closed
         expanded += 1
         if node == goal:
@@ -409,8 +429,13 @@ def _astar(
             if s == closed:
                 continue
             g_new = g_node + (diagonal_cost if is_diagonal else straight_cost) + mu2 * p
-            if s == opened and g_new >= g[u(nb)]:
-                continue
+            if s == opened:
+                if g_new >= g[u(nb)]:
+                    continue
+                i = int(position[u(nb)])  # decrease-key: sift up from where it is
+            else:
+                i = size
+                size += 1
             g[u(nb)] = g_new
             parent[u(nb)] = node
             stamp[u(nb)] = opened
@@ -420,20 +445,9 @@ def _astar(
                 h = gamma * (max(dr, dc) + (sqrt2 - 1.0) * min(dr, dc))
             else:
                 h = gamma * math.sqrt(dr * dr + dc * dc)
-            # Push: sift the new entry up from the bottom.
             key = np.float64(g_new + h).view(np.int64) >> _KEY_DROPPED_BITS
             value = (np.int64(np.float32(g_new).view(np.int32)) << 32) | nb
-            i = size
-            size += 1
-            while i > 0:
-                up = (i - 1) >> 1
-                if heap_key[u(up)] < key or (heap_key[u(up)] == key and heap_value[u(up)] >= value):
-                    break
-                heap_key[u(i)] = heap_key[u(up)]
-                heap_value[u(i)] = heap_value[u(up)]
-                i = up
-            heap_key[u(i)] = key
-            heap_value[u(i)] = value
+            _sift_up(heap_key, heap_value, position, i, key, value)
     return SEARCH_NO_PATH, expanded, size
 
 
@@ -512,6 +526,7 @@ def astar(
     g: npt.NDArray[np.float64],
     parent: npt.NDArray[np.int32],
     stamp: npt.NDArray[np.int32],
+    position: npt.NDArray[np.int32],
     generation: int,
     heap_key: npt.NDArray[np.int64],
     heap_value: npt.NDArray[np.int64],
@@ -540,6 +555,7 @@ def astar(
             g,
             parent,
             stamp,
+            position,
             int(generation),
             heap_key,
             heap_value,

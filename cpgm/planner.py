@@ -195,6 +195,7 @@ class SearchWorkspace:
         self.g = np.empty(0, np.float64)
         self.parent = np.empty(0, np.int32)
         self.stamp = np.zeros(0, np.int32)
+        self.position = np.empty(0, np.int32)
         self.heap_key = np.empty(self._INITIAL_HEAP, np.int64)
         self.heap_value = np.empty(self._INITIAL_HEAP, np.int64)
         # Read by the search kernel: 0 no deadline, > 0 a deadline [ns], < 0 cancelled.
@@ -203,7 +204,7 @@ class SearchWorkspace:
 
     @property
     def nbytes(self) -> int:
-        arrays = (self.g, self.parent, self.stamp, self.heap_key, self.heap_value)
+        arrays = (self.g, self.parent, self.stamp, self.position, self.heap_key, self.heap_value)
         return sum(int(a.nbytes) for a in arrays)
 
     def prepare(self, cells: int) -> int:
@@ -214,6 +215,7 @@ class SearchWorkspace:
             self.g = np.empty(cells, np.float64)
             self.parent = np.empty(cells, np.int32)
             self.stamp = np.zeros(cells, np.int32)
+            self.position = np.empty(cells, np.int32)
             self._generation = 1
         elif self._generation > np.iinfo(np.int32).max - 2:
             self.stamp.fill(0)
@@ -335,6 +337,7 @@ def plan(
         workspace.g,
         workspace.parent,
         workspace.stamp,
+        workspace.position,
         generation,
         workspace.heap_key,
         workspace.heap_value,

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, Literal, TypeAlias
 
 import numpy as np
@@ -162,7 +162,10 @@ class PathMetrics:
     search_ms: float
 
     def as_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """The metrics as a plain dict (a shallow copy; ``zone_counts`` copied too)."""
+        values = {name: getattr(self, name) for name in self.__dataclass_fields__}
+        values["zone_counts"] = dict(self.zone_counts)
+        return values
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,11 +1,18 @@
-"""The one place where wire models become core objects and core results become wire models."""
+"""The one place where wire models become core objects and core results become wire bodies.
+
+Responses are built as plain JSON-ready dicts and lists, not as pydantic
+models: a path of a thousand cells as a thousand ``Pose`` models cost most of
+a small plan's answer time. Their shape is still the response models' (the
+OpenAPI document and ``schemas/`` come from those, and the tests check real
+answers against them).
+"""
 
 from __future__ import annotations
 
 import base64
 import binascii
 from collections.abc import Iterable
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -118,18 +125,18 @@ _LAYER_ARRAYS = {
 
 def layers_to_wire(
     costmap: cpgm.Cpgm, names: Iterable[models.LayerName], encoding: Literal["base64", "list"]
-) -> dict[models.LayerName, models.Layer]:
-    """The requested layers; in ``list`` encoding an infinite distance is ``null``."""
-    layers: dict[models.LayerName, models.Layer] = {}
+) -> dict[str, Any]:
+    """The requested ``Layer`` bodies; in ``list`` encoding an infinite distance is null."""
+    layers: dict[str, Any] = {}
     for name in dict.fromkeys(names):
         array: npt.NDArray[np.generic] = _LAYER_ARRAYS[name](costmap)
         if encoding == "base64":
             little_endian = array.astype(array.dtype.newbyteorder("<"), copy=False)
-            layers[name] = models.Base64Layer(
-                dtype="uint8" if array.dtype == np.uint8 else "float32",
-                shape=(int(array.shape[0]), int(array.shape[1])),
-                data=base64.b64encode(np.ascontiguousarray(little_endian).data).decode("ascii"),
-            )
+            layers[name] = {
+                "dtype": "uint8" if array.dtype == np.uint8 else "float32",
+                "shape": [int(array.shape[0]), int(array.shape[1])],
+                "data": base64.b64encode(np.ascontiguousarray(little_endian).data).decode("ascii"),
+            }
         elif array.dtype == np.uint8:
             layers[name] = array.tolist()
         else:
@@ -140,23 +147,25 @@ def layers_to_wire(
     return layers
 
 
-def metrics_to_wire(metrics: cpgm.PathMetrics, build_ms: float) -> models.Metrics:
+def metrics_to_wire(metrics: cpgm.PathMetrics, build_ms: float) -> dict[str, Any]:
+    """A ``Metrics`` body; ``build_ms`` is what this request spent building."""
     values = metrics.as_dict()
     values["build_ms"] = build_ms
     if values["min_clearance_m"] == float("inf"):
         values["min_clearance_m"] = None
-    return models.Metrics.model_validate(values)
+    return values
 
 
-def path_to_wire(result: cpgm.PlanResult) -> models.Path:
-    return models.Path(
-        cells=[(int(r), int(c)) for r, c in result.cells.tolist()],
-        poses=[models.Pose(x=x, y=y) for x, y in result.poses.tolist()],
-    )
+def path_to_wire(result: cpgm.PlanResult) -> dict[str, Any]:
+    """A ``Path`` body."""
+    xs, ys = result.poses.T.tolist()
+    poses = [{"x": x, "y": y} for x, y in zip(xs, ys, strict=True)]
+    return {"cells": result.cells.tolist(), "poses": poses}
 
 
-def zone_counts_to_wire(costmap: cpgm.Cpgm) -> models.ZoneCounts:
-    return models.ZoneCounts.model_validate(costmap.zone_counts())
+def zone_counts_to_wire(costmap: cpgm.Cpgm) -> dict[str, int]:
+    """A ``ZoneCounts`` body."""
+    return costmap.zone_counts()
 
 
 def map_info_to_wire(occupancy: cpgm.OccupancyMap, cpgm_ids: list[str]) -> models.MapInfo:

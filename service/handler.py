@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal, cast
 
 import pydantic
+import pydantic_core
 
 import cpgm
 from service import convert, models
@@ -69,8 +70,9 @@ class _Trace:
     search_ms: float | None = None
     expanded: int | None = None
 
-    def cache_report(self) -> models.CacheReport:
-        return models.CacheReport(map=self.cache_map or "miss", cpgm=self.cache_cpgm or "miss")
+    def cache_report(self) -> dict[str, Outcome]:
+        """A ``CacheReport`` body."""
+        return {"map": self.cache_map or "miss", "cpgm": self.cache_cpgm or "miss"}
 
 
 class PlanningService:
@@ -104,11 +106,8 @@ class PlanningService:
         try:
             self.authorize(api_key)
             payload = self._check_body(body)
-            if route == "plan":
-                response: pydantic.BaseModel = self._plan(payload, trace)
-            else:
-                response = self._maps(payload, trace)
-            reply = Reply(200, response.model_dump_json().encode())
+            response = self._plan(payload, trace) if route == "plan" else self._maps(payload, trace)
+            reply = Reply(200, pydantic_core.to_json(response, inf_nan_mode="null"))
             code = "OK"
         except Exception as exc:
             info = describe(exc)
@@ -167,7 +166,7 @@ class PlanningService:
             )
         return body
 
-    def _plan(self, body: bytes, trace: _Trace) -> models.PlanResponse:
+    def _plan(self, body: bytes, trace: _Trace) -> dict[str, Any]:
         request: models.PlanRequest = _ADAPTERS["plan"].validate_json(body)
         planner = convert.planner_params_from_wire(request.planner, self.settings.max_timeout_ms)
         costmap = self._costmap(request, trace)
@@ -176,35 +175,37 @@ class PlanningService:
         goal = convert.cell_from_wire(request.goal, occupancy, "goal")
         try:
             result = cpgm.plan(costmap, start, goal, planner, workspace=self._workspace())
-        except cpgm.SearchLimit as exc:
+        except (cpgm.NoPath, cpgm.SearchLimit, cpgm.Cancelled) as exc:
             trace.expanded = exc.expanded
             raise
         trace.search_ms = result.metrics.search_ms
         trace.expanded = result.metrics.expanded
         self.metrics.search_seconds.observe(result.metrics.search_ms / 1e3)
         self.metrics.expanded.inc(result.metrics.expanded)
-        return models.PlanResponse(
-            map_id=occupancy.map_id,
-            cpgm_id=costmap.cpgm_id,
-            cache=trace.cache_report(),
-            path=convert.path_to_wire(result),
-            metrics=convert.metrics_to_wire(result.metrics, trace.build_ms),
-            layers=convert.layers_to_wire(costmap, request.layers, request.layer_encoding),
-        )
+        # A PlanResponse body.
+        return {
+            "map_id": occupancy.map_id,
+            "cpgm_id": costmap.cpgm_id,
+            "cache": trace.cache_report(),
+            "path": convert.path_to_wire(result),
+            "metrics": convert.metrics_to_wire(result.metrics, trace.build_ms),
+            "layers": convert.layers_to_wire(costmap, request.layers, request.layer_encoding),
+        }
 
-    def _maps(self, body: bytes, trace: _Trace) -> models.MapsResponse:
+    def _maps(self, body: bytes, trace: _Trace) -> dict[str, Any]:
         request: models.MapsRequest = _ADAPTERS["maps"].validate_json(body)
         costmap = self._costmap(request, trace)
-        return models.MapsResponse(
-            map_id=costmap.map.map_id,
-            cpgm_id=costmap.cpgm_id,
-            cache=trace.cache_report(),
-            width=costmap.map.width,
-            height=costmap.map.height,
-            zone_counts=convert.zone_counts_to_wire(costmap),
-            build_ms=trace.build_ms,
-            layers=convert.layers_to_wire(costmap, request.layers, request.layer_encoding),
-        )
+        # A MapsResponse body.
+        return {
+            "map_id": costmap.map.map_id,
+            "cpgm_id": costmap.cpgm_id,
+            "cache": trace.cache_report(),
+            "width": costmap.map.width,
+            "height": costmap.map.height,
+            "zone_counts": convert.zone_counts_to_wire(costmap),
+            "build_ms": trace.build_ms,
+            "layers": convert.layers_to_wire(costmap, request.layers, request.layer_encoding),
+        }
 
     def _costmap(
         self, request: models.MapsRequest | models.PlanRequest, trace: _Trace

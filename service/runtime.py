@@ -6,6 +6,7 @@ lifespan owns one.
 
 from __future__ import annotations
 
+import gc
 import logging
 import threading
 
@@ -51,6 +52,11 @@ class ServiceRuntime:
     def warm_up(self) -> None:
         """Compile or load the kernels, then start serving zenoh queries. Blocking."""
         cpgm.warmup()
+        # Move everything alive after start-up (FastAPI, pydantic, zenoh, numba)
+        # out of the collector's reach: otherwise each full collection walks it
+        # all, and those collections were the requests' p99 (~50 ms vs ~4 ms).
+        gc.collect()
+        gc.freeze()
         self.kernels_warm = True
         if self.zenoh is not None and not self._closed.is_set():
             self.zenoh.declare()

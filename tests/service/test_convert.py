@@ -121,14 +121,14 @@ def test_layers_in_both_encodings() -> None:
     )
     encoded = convert.layers_to_wire(costmap, ["zone", "distance", "probability"], "base64")
     assert list(encoded) == ["zone", "distance", "probability"]
-    zone = encoded["zone"]
-    assert isinstance(zone, models.Base64Layer)
+    zone = models.Base64Layer.model_validate(encoded["zone"])
+    assert zone.dtype == "uint8"
     assert zone.shape == (6, 8)
     assert np.frombuffer(base64.b64decode(zone.data), "u1").reshape(6, 8).tolist() == (
         costmap.zone.tolist()
     )
-    distance = encoded["distance"]
-    assert isinstance(distance, models.Base64Layer)
+    distance = models.Base64Layer.model_validate(encoded["distance"])
+    assert distance.dtype == "float32"
     decoded = np.frombuffer(base64.b64decode(distance.data), "<f4").reshape(6, 8)
     np.testing.assert_array_equal(decoded, costmap.distance_m)
 
@@ -143,6 +143,6 @@ def test_an_infinite_clearance_is_null_on_the_wire() -> None:
     costmap = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid([[0, 0, 0]], 1.0), cpgm.Robot.circle(0.5))
     result = cpgm.plan(costmap, (0, 0), (0, 2))
     assert result.metrics.min_clearance_m == math.inf
-    metrics = convert.metrics_to_wire(result.metrics, 1.25)
+    metrics = models.Metrics.model_validate(convert.metrics_to_wire(result.metrics, 1.25))
     assert metrics.min_clearance_m is None
     assert metrics.build_ms == 1.25

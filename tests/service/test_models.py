@@ -8,9 +8,8 @@ from typing import Any
 import pydantic
 import pytest
 
-import cpgm
-from service import convert, models
-from tests.service.support import SPEC_EXAMPLE, Json, plan_body
+from service import models
+from tests.service.support import SPEC_EXAMPLE, Json, ServiceHandle, plan_body
 
 
 def parse_plan(body: Json) -> models.PlanRequest:
@@ -180,19 +179,17 @@ def test_a_real_answer_fits_the_response_model(service_answer: Json) -> None:
 
 
 @pytest.fixture
-def service_answer() -> Json:
-    """A response as the service writes it, built from the core's result."""
-    occupancy = cpgm.OccupancyMap.from_grid([[0, 0, 1], [0, 0, 0]], 0.05)
-    costmap = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(0.0))
-    result = cpgm.plan(costmap, (0, 0), (1, 2))
-    response = models.PlanResponse(
-        map_id=occupancy.map_id,
-        cpgm_id=costmap.cpgm_id,
-        cache=models.CacheReport(map="miss", cpgm="miss"),
-        path=convert.path_to_wire(result),
-        metrics=convert.metrics_to_wire(result.metrics, costmap.build_ms),
-        layers=convert.layers_to_wire(costmap, ["zone"], "list"),
+def service_answer(service: ServiceHandle) -> Json:
+    """A response exactly as the service writes it."""
+    body = plan_body(
+        {"grid": [[0, 0, 1], [0, 0, 0]], "resolution": 0.05},
+        goal={"cell": [1, 2]},
+        layers=["zone", "probability", "distance"],
+        layer_encoding="list",
     )
-    answer: Json = json.loads(response.model_dump_json())
+    reply = service.ask("http", "plan", body)
+    assert reply.ok, reply.body
+    answer: Json = reply.body
     assert answer["layers"]["zone"] == [[0, 0, 4], [0, 0, 0]]
+    assert answer["layers"]["distance"][0][0] is None  # beyond a point robot's look radius
     return answer

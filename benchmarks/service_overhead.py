@@ -1,0 +1,409 @@
+"""Item 5: what HTTP and zenoh add to a plan, and the throughput of ``POST /plan`` under wrk.
+
+A real ``cpgm serve`` process (HTTP and zenoh on free loopback ports, default
+settings otherwise: 2 workers, INFO request logs) receives the map once by
+``POST /maps``; then the same planning request (by ``map_id``, weighted
+``gamma = 1`` so that the search itself is short) goes, interleaved call by
+call, to:
+
+- ``cpgm.plan`` in this process, on the same CPGM (the floor);
+- the service's request handler in this process (JSON parse, validation,
+  cache lookup, plan, JSON response: everything but the transport);
+- ``POST /plan`` over one keep-alive HTTP/1.1 connection (``http.client``);
+- a zenoh query on ``cpgm/plan`` from a client session connected to the
+  service's endpoint.
+
+Client and server share the machine's two cores. Throughput: wrk (Debian's
+package, installed with apt-get when missing and running as root) at 16
+connections for 10 s, POST /plan on a cached 64x64 map, next to GET /healthz
+(the HTTP stack's own ceiling) in the same rounds.
+"""
+
+from __future__ import annotations
+
+import gc
+import http.client
+import json
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+import cpgm
+from benchmarks import maps
+from benchmarks.common import (
+    Config,
+    Contender,
+    Section,
+    Table,
+    Target,
+    interleave,
+    percentile,
+    stat,
+)
+from benchmarks.server import Server, map_body, start_server
+from service.cache import ByteLRUCache
+from service.handler import PlanningService
+from service.metrics import ServiceMetrics
+from service.settings import Settings
+
+__all__ = ["ensure_wrk", "run"]
+
+
+def ensure_wrk() -> tuple[str | None, str]:
+    """The path of wrk, installing Debian's package first when it is missing and we may."""
+    path = shutil.which("wrk")
+    if path:
+        return path, "found on PATH"
+    if os.geteuid() != 0 or shutil.which("apt-get") is None:
+        return None, "wrk is not installed and this process cannot apt-get install it"
+    env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
+    for command in (["apt-get", "update"], ["apt-get", "install", "-y", "wrk"]):
+        done = subprocess.run(
+            command, env=env, capture_output=True, text=True, timeout=600, check=False
+        )
+        if done.returncode != 0:
+            tail = (done.stderr or done.stdout).strip().splitlines()[-1:]
+            return None, f"`{' '.join(command)}` failed: {' '.join(tail)}"
+    path = shutil.which("wrk")
+    return (path, "installed with apt-get") if path else (None, "apt-get gave no wrk")
+
+
+def _zenoh_session(endpoint: str) -> zenoh.Session:
+    config = zenoh.Config()
+    config.insert_json5("mode", '"client"')
+    config.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    return zenoh.open(config)
+
+
+def _zenoh_query(session: zenoh.Session, key: str, payload: bytes) -> bytes:
+    for reply in session.get(key, payload=payload, timeout=30.0):
+        if reply.ok is not None:
+            return bytes(reply.ok.payload.to_bytes())
+        raise RuntimeError(f"zenoh error reply: {reply.err}")
+    raise RuntimeError(f"no zenoh reply on {key}")
+
+
+_WRK_LUA = """wrk.method = "POST"
+wrk.headers["Content-Type"] = "application/json"
+wrk.body = [==[{body}]==]
+"""
+
+
+def _wrk(wrk: str, url: str, seconds: float, script: Path | None) -> dict[str, float]:
+    command = [wrk, "-t2", "-c16", f"-d{seconds:g}s", "--latency"]
+    if script is not None:
+        command += ["-s", str(script)]
+    done = subprocess.run(
+        [*command, url], capture_output=True, text=True, timeout=seconds + 60, check=True
+    )
+    out = done.stdout
+
+    def number(pattern: str) -> float:
+        found = re.search(pattern, out)
+        return float(found.group(1)) if found else 0.0
+
+    socket_errors = re.search(
+        r"Socket errors: connect (\d+), read (\d+), write (\d+), timeout (\d+)", out
+    )
+    latency: dict[str, float] = {}
+    for q in ("50", "99"):
+        found = re.search(rf"^\s+{q}%\s+([\d.]+)(us|ms|s)\s*$", out, re.MULTILINE)
+        if found:
+            scale = {"us": 1e-3, "ms": 1.0, "s": 1e3}[found.group(2)]
+            latency[q] = float(found.group(1)) * scale
+    return {
+        "requests_per_s": number(r"Requests/sec:\s+([\d.]+)"),
+        "requests": number(r"(\d+) requests in"),
+        "non_2xx": number(r"Non-2xx or 3xx responses:\s+(\d+)"),
+        "socket_errors": float(sum(int(v) for v in socket_errors.groups()))
+        if socket_errors
+        else 0.0,
+        "p50_ms": latency.get("50", float("nan")),
+        "p99_ms": latency.get("99", float("nan")),
+    }
+
+
+def _latency_rows(
+    samples: dict[str, list[float]], floor: str
+) -> tuple[list[list[str]], dict[str, dict[str, float]]]:
+    rows, figures = [], {}
+    base50, base99 = percentile(samples[floor], 50), percentile(samples[floor], 99)
+    for name, values in samples.items():
+        p50, p99 = percentile(values, 50), percentile(values, 99)
+        s = stat(values)
+        figures[name] = {"p50": p50, "p99": p99, "add_p50": p50 - base50, "add_p99": p99 - base99}
+        rows.append(
+            [
+                name,
+                f"{p50 * 1e3:.3f}",
+                f"{p99 * 1e3:.3f}",
+                f"{s.low * 1e3:.3f}..{s.high * 1e3:.3f}",
+                "" if name == floor else f"{(p50 - base50) * 1e3:+.3f}",
+                "" if name == floor else f"{(p99 - base99) * 1e3:+.3f}",
+            ]
+        )
+    return rows, figures
+
+
+def run(config: Config) -> Section:
+    started = time.perf_counter()
+    size = 1000 if 1000 in config.sizes else max(config.sizes)
+    calls = 60 if config.quick else 400
+    m = maps.bench_map("noise10", size)
+    section = Section(
+        "service",
+        "5. Service overhead",
+        __doc__.split("\n\n", 1)[1].split("Client and server")[0].strip()
+        + f" {calls} calls each after 20 warm-up calls, on {m.name}; latencies in ms.",
+    )
+    planner = cpgm.PlannerParams(gamma=1.0)
+    robot_wire = map_body(m.occupancy, m.robot)["robot"]
+    maps_request = json.dumps(map_body(m.occupancy, m.robot)).encode()
+    raw: dict[str, Any] = {}
+    server: Server = start_server()
+    session: zenoh.Session | None = None
+    try:
+        connection = http.client.HTTPConnection("127.0.0.1", server.http_port, timeout=60)
+        status, reply = server.post(connection, "/maps", maps_request)
+        if status != 200:
+            raise RuntimeError(f"POST /maps answered {status}: {reply[:200]!r}")
+        map_id = json.loads(reply)["map_id"]
+        plan_request = json.dumps(
+            {
+                "map_id": map_id,
+                "robot": robot_wire,
+                "planner": {"gamma": 1.0},
+                "start": {"cell": list(m.start)},
+                "goal": {"cell": list(m.goal)},
+            }
+        ).encode()
+
+        handler = PlanningService(
+            Settings(zenoh_enabled=False), ByteLRUCache(1 << 31), ServiceMetrics()
+        )
+        primed = handler.handle(
+            "maps", maps_request, transport="http", api_key=None, request_id="bench"
+        )
+        assert primed.ok, primed.body[:200]
+        session = _zenoh_session(server.zenoh_endpoint)
+        workspace = cpgm.SearchWorkspace()
+        costs: dict[str, float] = {}
+        zenoh_session = session
+
+        def in_process() -> None:
+            result = cpgm.plan(m.costmap, m.start, m.goal, planner, workspace=workspace)
+            costs["in-process cpgm.plan"] = result.metrics.cost
+
+        def in_handler() -> None:
+            answer = handler.handle(
+                "plan", plan_request, transport="http", api_key=None, request_id="bench"
+            )
+            costs["in-process handler"] = json.loads(answer.body)["metrics"]["cost"]
+
+        http_bodies: list[bytes] = []
+
+        def over_http() -> None:
+            code, body = server.post(connection, "/plan", plan_request)
+            if code != 200:
+                raise RuntimeError(f"POST /plan answered {code}: {body[:200]!r}")
+            http_bodies[:] = [body]
+
+        zenoh_bodies: list[bytes] = []
+
+        def over_zenoh() -> None:
+            zenoh_bodies[:] = [_zenoh_query(zenoh_session, "cpgm/plan", plan_request)]
+
+        samples = interleave(
+            [
+                Contender("in-process cpgm.plan", in_process),
+                Contender("in-process handler", in_handler),
+                Contender("HTTP POST /plan", over_http),
+                Contender("zenoh query cpgm/plan", over_zenoh),
+            ],
+            calls,
+            warmup=20,
+        )
+        costs["HTTP POST /plan"] = json.loads(http_bodies[0])["metrics"]["cost"]
+        costs["zenoh query cpgm/plan"] = json.loads(zenoh_bodies[0])["metrics"]["cost"]
+        same = len({round(c, 9) for c in costs.values()}) == 1
+        rows, figures = _latency_rows(samples, "in-process cpgm.plan")
+        table = Table(
+            f"Latency of one plan on {m.name} (gamma = 1), ms",
+            ["path", "p50", "p99", "min..max", "adds at p50", "adds at p99"],
+            rows,
+        )
+        table.notes.append(
+            "Same request and same path cost everywhere: "
+            + ("yes" if same else f"NO ({costs})")
+            + f"; response size {len(http_bodies[0]):,} bytes (path cells and poses)."
+        )
+        section.tables.append(table)
+
+        # The tails: the timed calls above run with this process's collector paused; the
+        # server's is not. The handler in this process with the collector on, as in the
+        # server, then after gc.freeze() (long-lived objects moved out of its reach).
+        def tail() -> list[float]:
+            times = []
+            for _ in range(calls):
+                t0 = time.perf_counter()
+                in_handler()
+                times.append(time.perf_counter() - t0)
+            return times
+
+        gc.collect()
+        collector_on = tail()
+        tracked = len(gc.get_objects())
+        gc.collect()
+        gc.freeze()
+        try:
+            frozen = tail()
+        finally:
+            gc.unfreeze()
+        gc_table = Table(
+            "In-process handler with the garbage collector running, ms",
+            ["collector", "p50", "p99", "max"],
+        )
+        for label, values in (
+            (f"enabled ({tracked:,} tracked objects)", collector_on),
+            ("enabled, after gc.freeze()", frozen),
+        ):
+            gc_table.rows.append(
+                [
+                    label,
+                    f"{percentile(values, 50) * 1e3:.2f}",
+                    f"{percentile(values, 99) * 1e3:.2f}",
+                    f"{max(values) * 1e3:.2f}",
+                ]
+            )
+        section.tables.append(gc_table)
+        raw["gc_tail_seconds"] = {"enabled": collector_on, "frozen": frozen}
+        on99, frozen99 = percentile(collector_on, 99), percentile(frozen, 99)
+        if on99 > 2.0 * frozen99:
+            section.findings.append(
+                "The tens-of-ms p99 tails of the service (see the latency table) are, as far "
+                "as can be seen from outside the server, full collections of its garbage "
+                "collector: each plan response allocates thousands of objects (one pydantic "
+                "`Pose` per path cell), which triggers a generation-2 collection every few "
+                "dozen requests, and each one walks every long-lived object of the process "
+                "(FastAPI, pydantic, zenoh, numba). The same handler in this process, with the "
+                f"collector running, has a p99 of {percentile(collector_on, 99) * 1e3:.1f} ms; "
+                f"after `gc.freeze()` {percentile(frozen, 99) * 1e3:.1f} ms. Suggestion for "
+                "`service/`: `gc.collect(); gc.freeze()` once start-up is done (e.g. at the end "
+                "of `ServiceRuntime.warm_up`), and fewer objects per response (see the path "
+                "encoding above)."
+            )
+        raw["latency_seconds"] = samples
+        raw["latency"] = figures
+        http_add = figures["HTTP POST /plan"]["add_p50"] * 1e3
+        zenoh_add = figures["zenoh query cpgm/plan"]["add_p50"] * 1e3
+        section.targets.append(
+            Target(
+                "5",
+                "HTTP adds at most 5 ms at p50",
+                f"{http_add:+.2f} ms (p99 {figures['HTTP POST /plan']['add_p99'] * 1e3:+.2f} ms)",
+                http_add <= 5.0 and same,
+            )
+        )
+        section.targets.append(
+            Target(
+                "5",
+                "zenoh adds at most 2 ms at p50",
+                f"{zenoh_add:+.2f} ms "
+                f"(p99 {figures['zenoh query cpgm/plan']['add_p99'] * 1e3:+.2f} ms)",
+                zenoh_add <= 2.0 and same,
+            )
+        )
+
+        # ---------------------------------------------------------------- wrk
+        wrk, how = ensure_wrk()
+        raw["wrk"] = {"how": how}
+        if wrk is None:
+            section.targets.append(
+                Target("5", "POST /plan: at least 800 requests/s and no errors", "skipped", None)
+            )
+            section.findings.append(f"The wrk row was skipped: {how}.")
+        else:
+            small = maps.bench_map("noise10", 64)
+            status, reply = server.post(
+                connection, "/maps", json.dumps(map_body(small.occupancy, small.robot)).encode()
+            )
+            small_id = json.loads(reply)["map_id"]
+            small_request = json.dumps(
+                {
+                    "map_id": small_id,
+                    "robot": map_body(small.occupancy, small.robot)["robot"],
+                    "start": {"cell": list(small.start)},
+                    "goal": {"cell": list(small.goal)},
+                }
+            )
+            status, reply = server.post(connection, "/plan", small_request.encode())
+            if status != 200:
+                raise RuntimeError(f"POST /plan (64x64) answered {status}: {reply[:200]!r}")
+            with tempfile.TemporaryDirectory() as scratch:
+                script = Path(scratch) / "plan.lua"
+                script.write_text(_WRK_LUA.format(body=small_request))
+                base = f"http://127.0.0.1:{server.http_port}"
+                seconds = 3.0 if config.quick else 10.0
+                rounds = 1 if config.quick else config.repeats
+                _wrk(wrk, base + "/plan", 2.0, script)  # warm-up
+                runs: dict[str, list[dict[str, float]]] = {"plan": [], "healthz": []}
+                for r in range(rounds):
+                    order = ["plan", "healthz"] if r % 2 == 0 else ["healthz", "plan"]
+                    for which in order:
+                        if which == "plan":
+                            runs["plan"].append(_wrk(wrk, base + "/plan", seconds, script))
+                        else:
+                            runs["healthz"].append(_wrk(wrk, base + "/healthz", 3.0, None))
+            raw["wrk"]["runs"] = runs
+            wrk_table = Table(
+                "wrk, 16 connections, 2 threads, 127.0.0.1",
+                ["request", "runs", "requests/s", "p50 ms", "p99 ms", "non-2xx", "socket errors"],
+            )
+            for which, label in (
+                ("plan", f"POST /plan, cached 64x64 map, {seconds:g} s each"),
+                ("healthz", "GET /healthz (baseline), 3 s each"),
+            ):
+                rps = stat([r["requests_per_s"] for r in runs[which]])
+                wrk_table.rows.append(
+                    [
+                        label,
+                        str(rps.n),
+                        f"{rps.median:.0f} [{rps.low:.0f}..{rps.high:.0f}]",
+                        f"{stat([r['p50_ms'] for r in runs[which]]).median:.2f}",
+                        f"{stat([r['p99_ms'] for r in runs[which]]).median:.2f}",
+                        f"{sum(r['non_2xx'] for r in runs[which]):.0f}",
+                        f"{sum(r['socket_errors'] for r in runs[which]):.0f}",
+                    ]
+                )
+            plan_rps = stat([r["requests_per_s"] for r in runs["plan"]])
+            health_rps = stat([r["requests_per_s"] for r in runs["healthz"]])
+            errors = sum(r["non_2xx"] + r["socket_errors"] for r in runs["plan"])
+            wrk_table.notes.append(
+                f"wrk: {how}. POST /plan reaches "
+                f"{plan_rps.median / health_rps.median * 100:.0f} % of the /healthz rate."
+            )
+            section.tables.append(wrk_table)
+            section.targets.append(
+                Target(
+                    "5",
+                    "POST /plan on a cached 64x64 map: at least 800 requests/s, no errors",
+                    f"{plan_rps.median:.0f} requests/s (median of {plan_rps.n}), "
+                    f"{errors:.0f} errors",
+                    plan_rps.median >= 800 and errors == 0,
+                )
+            )
+    finally:
+        if session is not None:
+            session.close()  # type: ignore[no-untyped-call]
+        server.stop()
+    section.raw = raw
+    section.seconds = time.perf_counter() - started
+    return section

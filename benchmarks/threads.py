@@ -1,0 +1,203 @@
+"""Item 4: plans per second on 1 and 2 threads, next to a CPU calibration in the same window.
+
+The planning kernels release the GIL, so worker threads plan in parallel. What
+a second thread can add depends on whether the machine gives this process a
+second core at that moment; the calibration, a compiled ``nogil`` spin loop run
+on 1 and 2 threads in the same rounds, measures exactly that. Each thread keeps
+its own :class:`cpgm.SearchWorkspace`, as the service's workers do.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+from numba import njit
+
+import cpgm
+from benchmarks import maps
+from benchmarks.common import Config, Section, Stat, Table, Target, fmt_ratio, stat
+
+__all__ = ["run"]
+
+_SPIN_STEPS = 2_000_000
+TWO_CORES = 1.8
+"""Calibration scaling from which a round counts as having had two cores."""
+
+
+@njit(cache=True, nogil=True)
+def _spin(steps: int) -> float:
+    # A loop-carried floating-point chain: neither vectorised nor folded away.
+    x = 0.0
+    for _ in range(steps):
+        x = x * 0.999999 + 1.0
+    return x
+
+
+def _rate(
+    pool: ThreadPoolExecutor,
+    threads: int,
+    make_work: Callable[[], Callable[[], object]],
+    window_s: float,
+) -> float:
+    """Calls per second of ``threads`` workers each calling its own work until the window ends."""
+    works = [make_work() for _ in range(threads)]
+    start = time.perf_counter()
+    stop = start + window_s
+
+    def worker(work: Callable[[], object]) -> int:
+        count = 0
+        while time.perf_counter() < stop:
+            work()
+            count += 1
+        return count
+
+    counts = list(pool.map(worker, works))
+    return sum(counts) / (time.perf_counter() - start)
+
+
+def run(config: Config) -> Section:
+    started = time.perf_counter()
+    size = 1000 if 1000 in config.sizes else max(config.sizes)
+    window_s = 0.3 if config.quick else 1.0
+    m = maps.bench_map("noise10", size)
+    workloads: dict[str, cpgm.PlannerParams] = {
+        "admissible (default params)": cpgm.PlannerParams(timeout_ms=None),
+        "weighted (gamma = 1)": cpgm.PlannerParams(gamma=1.0),
+    }
+    section = Section(
+        "threads",
+        "4. Threads",
+        f"Plans per second on {m.name} (corner to corner) with 1 and with 2 worker threads "
+        "(`ThreadPoolExecutor`, one `SearchWorkspace` per thread), next to the calibration: a "
+        "compiled `nogil` spin loop on 1 and 2 threads. Every round runs each of the six "
+        f"windows ({window_s:g} s each) in a rotating order; {config.repeats} rounds after "
+        f"{config.warmup} warm-up round. Scaling = rate on 2 threads / rate on 1, per round, "
+        "median [min..max].",
+    )
+
+    def plan_work(params: cpgm.PlannerParams) -> Callable[[], Callable[[], object]]:
+        def make() -> Callable[[], object]:
+            workspace = cpgm.SearchWorkspace()
+            return lambda: cpgm.plan(m.costmap, m.start, m.goal, params, workspace=workspace)
+
+        return make
+
+    def spin_work() -> Callable[[], object]:
+        return lambda: _spin(_SPIN_STEPS)
+
+    jobs: dict[str, Callable[[], Callable[[], object]]] = {"calibration": spin_work}
+    for name, params in workloads.items():
+        jobs[name] = plan_work(params)
+    _spin(10)
+    rates: dict[tuple[str, int], list[float]] = {(j, t): [] for j in jobs for t in (1, 2)}
+    windows = [(j, t) for j in jobs for t in (1, 2)]
+    with ThreadPoolExecutor(1) as one, ThreadPoolExecutor(2) as two:
+        pools = {1: one, 2: two}
+        # Rounds go on (up to three times as many) until enough of them saw two cores.
+        r = 0
+        while r < config.warmup + 3 * config.repeats:
+            round_rates = {}
+            for k in range(len(windows)):
+                job, threads = windows[(r + k) % len(windows)]
+                round_rates[(job, threads)] = _rate(pools[threads], threads, jobs[job], window_s)
+            if r >= config.warmup:
+                for key, rate in round_rates.items():
+                    rates[key].append(rate)
+            r += 1
+            cal = rates[("calibration", 2)], rates[("calibration", 1)]
+            two_core_rounds = sum(b / a >= TWO_CORES for b, a in zip(*cal, strict=True))
+            if r >= config.warmup + config.repeats and two_core_rounds >= config.repeats:
+                break
+    table = Table(
+        "Throughput on 1 and 2 threads",
+        ["work", "1 thread /s", "2 threads /s", "scaling", "scaling / calibration scaling"],
+    )
+    scaling = {
+        job: [b / a for a, b in zip(rates[(job, 1)], rates[(job, 2)], strict=True)] for job in jobs
+    }
+    calibration = stat(scaling["calibration"])
+    # The rounds in which the calibration saw two cores: the target's condition.
+    full = [i for i, c in enumerate(scaling["calibration"]) if c >= TWO_CORES]
+    for job in jobs:
+        one_rate, two_rate = stat(rates[(job, 1)]), stat(rates[(job, 2)])
+        unit = " (spin chunks)" if job == "calibration" else ""
+        relative = stat([s / c for s, c in zip(scaling[job], scaling["calibration"], strict=True)])
+        table.rows.append(
+            [
+                job + unit,
+                f"{one_rate.median:.1f} [{one_rate.low:.1f}..{one_rate.high:.1f}]",
+                f"{two_rate.median:.1f} [{two_rate.low:.1f}..{two_rate.high:.1f}]",
+                fmt_ratio(stat(scaling[job])),
+                "" if job == "calibration" else fmt_ratio(relative),
+            ]
+        )
+    table.notes.append(
+        f"{len(scaling['calibration'])} rounds, {len(full)} of them with the calibration at "
+        f">= {TWO_CORES}x (two cores free); the target is judged on those rounds."
+    )
+    section.tables.append(table)
+
+    def on_full(job: str) -> Stat:
+        return stat([scaling[job][i] for i in full])
+
+    default = on_full("admissible (default params)")
+    weighted = on_full("weighted (gamma = 1)")
+    two_cores = len(full) >= min(3, config.repeats)
+    section.targets.append(
+        Target(
+            "4",
+            "2 threads give at least 1.6x the throughput of 1 when the calibration shows 2 cores",
+            f"{default.median:.2f}x for the default plan, {weighted.median:.2f}x for gamma = 1 "
+            f"(in the {len(full)} rounds with the calibration at "
+            f"{on_full('calibration').median:.2f}x)"
+            if two_cores
+            else f"calibration {calibration.median:.2f}x",
+            (default.median >= 1.6) if two_cores else None,
+            ""
+            if two_cores
+            else f"the calibration showed only {calibration.median:.2f} cores' worth in most "
+            "rounds: the machine did not give this process 2 cores",
+        )
+    )
+    # How much of a short plan holds the GIL: everything but the compiled search.
+    weighted_params = workloads["weighted (gamma = 1)"]
+    workspace = cpgm.SearchWorkspace()
+    totals, kernels = [], []
+    for _ in range(50):
+        t0 = time.perf_counter()
+        result = cpgm.plan(m.costmap, m.start, m.goal, weighted_params, workspace=workspace)
+        totals.append(time.perf_counter() - t0)
+        kernels.append(result.metrics.search_ms / 1e3)
+    total_s, kernel_s = stat(totals).median, stat(kernels).median
+    held = 1.0 - kernel_s / total_s
+    table.notes.append(
+        f"A gamma = 1 plan takes {total_s * 1e3:.2f} ms, of which the compiled search (GIL "
+        f"released) is {kernel_s * 1e3:.2f} ms: {held * 100:.0f} % of the call holds the GIL."
+    )
+    if two_cores and weighted.median < 1.6:
+        section.findings.append(
+            f"Short plans do not scale over threads: with gamma = 1 ({total_s * 1e3:.2f} ms per "
+            f"plan) 2 threads give {weighted.median:.2f}x the throughput of 1 (calibration "
+            f"{calibration.median:.2f}x). {held * 100:.0f} % of each `cpgm.plan` call runs "
+            "Python with the GIL held (argument checks, path tracing, `path_metrics`, poses), "
+            f"which caps 2 threads at {1 / (held + (1 - held) / 2):.2f}x even without "
+            "contention"
+            + (
+                "; the GIL hand-offs between the two threads then cost more than the overlap gains"
+                if weighted.median < 1.0
+                else ""
+            )
+            + ". Moving the path metrics and the world poses into the compiled, "
+            "GIL-free code (one more `nogil` kernel over the path) would shrink the held "
+            "share."
+        )
+    raw: dict[str, Any] = {f"{j} x{t}": v for (j, t), v in rates.items()}
+    raw["gil_held_share"] = held
+    raw["spin_steps"] = _SPIN_STEPS
+    raw["window_s"] = window_s
+    section.raw = raw
+    section.seconds = time.perf_counter() - started
+    return section

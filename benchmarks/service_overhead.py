@@ -202,11 +202,14 @@ def run(config: Config) -> Section:
             result = cpgm.plan(m.costmap, m.start, m.goal, planner, workspace=workspace)
             costs["in-process cpgm.plan"] = result.metrics.cost
 
+        handler_bodies: list[bytes] = []
+
         def in_handler() -> None:
+            # Like the transports below, keep the answer's bytes; decode them once after.
             answer = handler.handle(
                 "plan", plan_request, transport="http", api_key=None, request_id="bench"
             )
-            costs["in-process handler"] = json.loads(answer.body)["metrics"]["cost"]
+            handler_bodies[:] = [answer.body]
 
         http_bodies: list[bytes] = []
 
@@ -231,6 +234,7 @@ def run(config: Config) -> Section:
             calls,
             warmup=20,
         )
+        costs["in-process handler"] = json.loads(handler_bodies[0])["metrics"]["cost"]
         costs["HTTP POST /plan"] = json.loads(http_bodies[0])["metrics"]["cost"]
         costs["zenoh query cpgm/plan"] = json.loads(zenoh_bodies[0])["metrics"]["cost"]
         same = len({round(c, 9) for c in costs.values()}) == 1

@@ -7,10 +7,7 @@ from pathlib import Path
 import pytest
 
 import cpgm
-
-MOVINGAI_DIR = (Path(__file__).parents[2] / "../shared/benchmarks/movingai").resolve()
-MOVINGAI_MAP = MOVINGAI_DIR / "random-32-32-20.map"
-MOVINGAI_SCEN = MOVINGAI_DIR / "random-32-32-20-random-1.scen"
+from tests.paths import MOVINGAI_MAP, MOVINGAI_SCEN
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -21,10 +18,7 @@ def _compiled_kernels() -> None:
 
 @pytest.fixture(scope="session")
 def movingai_files() -> tuple[Path, Path]:
-    """The MovingAI map and scenario files of ``../shared/benchmarks/movingai``."""
-    missing = [path for path in (MOVINGAI_MAP, MOVINGAI_SCEN) if not path.is_file()]
-    if missing:
-        pytest.skip(f"MovingAI benchmark data not found: {', '.join(map(str, missing))}")
+    """The MovingAI map and scenario files (``tests/data/movingai``)."""
     return MOVINGAI_MAP, MOVINGAI_SCEN
 
 

@@ -41,9 +41,7 @@ from prometheus_client.parser import text_string_to_metric_families
 from service.http import create_app
 from service.runtime import ServiceRuntime
 from service.settings import Settings
-
-REPO = Path(__file__).resolve().parents[2]
-MOVINGAI_DIR = (REPO / "../shared/benchmarks/movingai").resolve()
+from tests.paths import REPO
 
 Json = dict[str, Any]
 Transport = Literal["http", "zenoh"]

@@ -19,9 +19,8 @@ import zenoh
 
 import cpgm
 from service.cli import main
+from tests.paths import MOVINGAI_MAP, MOVINGAI_SCEN, REPO
 from tests.service.support import (
-    MOVINGAI_DIR,
-    REPO,
     LiveServer,
     clean_environment,
     command,
@@ -34,9 +33,6 @@ from tests.service.support import (
     zenoh_replies,
 )
 
-MOVINGAI_MAP = MOVINGAI_DIR / "random-32-32-20.map"
-MOVINGAI_SCEN = MOVINGAI_DIR / "random-32-32-20-random-1.scen"
-
 
 def run_plan(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
     code = main(["plan", *args])
@@ -46,8 +42,6 @@ def run_plan(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, 
 
 def scenarios(count: int) -> list[tuple[tuple[int, int], tuple[int, int], float]]:
     """``count`` scenarios spread over the file: (start, goal) as (row, col), optimal length."""
-    if not MOVINGAI_SCEN.is_file():
-        pytest.skip(f"MovingAI benchmark data not found at {MOVINGAI_DIR}")
     lines = [line.split("\t") for line in MOVINGAI_SCEN.read_text().splitlines()[1:] if line]
     picked = lines[:: max(1, len(lines) // count)][:count]
     # Columns: bucket, map, width, height, start x, start y, goal x, goal y, optimal length.

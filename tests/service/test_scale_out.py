@@ -27,7 +27,8 @@ from typing import Any
 import pytest
 import zenoh
 
-REPO = Path(__file__).resolve().parents[2]
+from tests.paths import REPO
+
 STREAM = 240
 KILL_AT = 80
 QUERY_TIMEOUT_S = 5.0

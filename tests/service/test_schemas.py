@@ -11,8 +11,9 @@ import jsonschema_rs
 import pytest
 
 from service import schemas
+from tests.paths import REPO
 from tests.service.conftest import StartService
-from tests.service.support import REPO, SPEC_EXAMPLE, plan_body
+from tests.service.support import SPEC_EXAMPLE, plan_body
 
 SCHEMA_DIR = REPO / "schemas"
 

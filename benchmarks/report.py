@@ -215,11 +215,21 @@ def _explain(target: Target, sections: dict[str, Section]) -> str:
             handler = lat["in-process handler"]["add_p50"] * 1e3
             transport = "zenoh query cpgm/plan" if text.startswith("zenoh") else "HTTP POST /plan"
             total = lat[transport]["add_p50"] * 1e3
+            floor = service.raw.get("zenoh_floor_p50")
+            floor_note = (
+                ""
+                if floor is None or not text.startswith("zenoh")
+                else f" Of that, {floor * 1e3:.2f} ms is zenoh's own round trip for an answer "
+                "this size between two processes (the bare query/reply measured in the same "
+                "rounds); the rest is the service handing the query from zenoh's callback "
+                "thread to a planning worker and back, on two cores shared by server, client "
+                "and the in-process contenders."
+            )
             return (
                 f"of the {total:.2f} ms added at p50, {handler:.2f} ms are spent in the "
                 "service's own request handler, measured in-process without any transport "
                 "(JSON parse and validation, cache lookup, planning call, encoding the answer), "
-                f"and {total - handler:.2f} ms in the transport."
+                f"and {total - handler:.2f} ms in the transport." + floor_note
             )
     if text.startswith("2 threads"):
         return (

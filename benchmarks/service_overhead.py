@@ -36,7 +36,7 @@ from typing import Any
 import zenoh
 
 import cpgm
-from benchmarks import maps
+from benchmarks import maps, zenoh_floor
 from benchmarks.common import (
     Config,
     Contender,
@@ -54,6 +54,8 @@ from service.metrics import ServiceMetrics
 from service.settings import Settings
 
 __all__ = ["ensure_wrk", "run"]
+
+ECHO = "bare zenoh query/reply"
 
 
 def ensure_wrk() -> tuple[str | None, str]:
@@ -224,16 +226,28 @@ def run(config: Config) -> Section:
         def over_zenoh() -> None:
             zenoh_bodies[:] = [_zenoh_query(zenoh_session, "cpgm/plan", plan_request)]
 
-        samples = interleave(
-            [
-                Contender("in-process cpgm.plan", in_process),
-                Contender("in-process handler", in_handler),
-                Contender("HTTP POST /plan", over_http),
-                Contender("zenoh query cpgm/plan", over_zenoh),
-            ],
-            calls,
-            warmup=20,
-        )
+        # The floor under zenoh's share: a bare queryable in another process that
+        # answers with as many bytes as the plan's answer, from a worker thread.
+        reply_bytes = len(handler.handle(
+            "plan", plan_request, transport="zenoh", api_key=None, request_id="bench"
+        ).body)  # fmt: skip
+        echo_server, echo_endpoint = zenoh_floor.start_echo_server(reply_bytes)
+        try:
+            with zenoh_floor.client_session(echo_endpoint) as echo_session:
+                samples = interleave(
+                    [
+                        Contender("in-process cpgm.plan", in_process),
+                        Contender("in-process handler", in_handler),
+                        Contender("HTTP POST /plan", over_http),
+                        Contender("zenoh query cpgm/plan", over_zenoh),
+                        Contender(ECHO, lambda: zenoh_floor.echo(echo_session)),
+                    ],
+                    calls,
+                    warmup=20,
+                )
+        finally:
+            echo_server.communicate("", timeout=10)
+        echo_samples = samples.pop(ECHO)
         costs["in-process handler"] = json.loads(handler_bodies[0])["metrics"]["cost"]
         costs["HTTP POST /plan"] = json.loads(http_bodies[0])["metrics"]["cost"]
         costs["zenoh query cpgm/plan"] = json.loads(zenoh_bodies[0])["metrics"]["cost"]
@@ -248,6 +262,13 @@ def run(config: Config) -> Section:
             "Same request and same path cost everywhere: "
             + ("yes" if same else f"NO ({costs})")
             + f"; response size {len(http_bodies[0]):,} bytes (path cells and poses)."
+        )
+        table.notes.append(
+            f"The floor under zenoh's share, in the same rounds: a bare zenoh query/reply of "
+            f"{reply_bytes:,} bytes with a queryable in another process answering from a "
+            f"worker thread (`benchmarks/zenoh_floor.py`) takes "
+            f"{percentile(echo_samples, 50) * 1e3:.3f} ms at p50, "
+            f"{percentile(echo_samples, 99) * 1e3:.3f} ms at p99."
         )
         section.tables.append(table)
 
@@ -294,18 +315,19 @@ def run(config: Config) -> Section:
             section.findings.append(
                 "The tens-of-ms p99 tails of the service (see the latency table) are, as far "
                 "as can be seen from outside the server, full collections of its garbage "
-                "collector: each plan response allocates thousands of objects (one pydantic "
-                "`Pose` per path cell), which triggers a generation-2 collection every few "
+                "collector: each plan response allocates thousands of objects (a dict per "
+                "path pose), which triggers a generation-2 collection every few "
                 "dozen requests, and each one walks every long-lived object of the process "
                 "(FastAPI, pydantic, zenoh, numba). The same handler in this process, with the "
                 f"collector running, has a p99 of {percentile(collector_on, 99) * 1e3:.1f} ms; "
                 f"after `gc.freeze()` {percentile(frozen, 99) * 1e3:.1f} ms. Suggestion for "
                 "`service/`: `gc.collect(); gc.freeze()` once start-up is done (e.g. at the end "
-                "of `ServiceRuntime.warm_up`), and fewer objects per response (see the path "
-                "encoding above)."
+                "of `ServiceRuntime.warm_up`), which the service now does."
             )
         raw["latency_seconds"] = samples
         raw["latency"] = figures
+        raw["zenoh_floor_seconds"] = echo_samples
+        raw["zenoh_floor_p50"] = percentile(echo_samples, 50)
         http_add = figures["HTTP POST /plan"]["add_p50"] * 1e3
         zenoh_add = figures["zenoh query cpgm/plan"]["add_p50"] * 1e3
         section.targets.append(

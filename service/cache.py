@@ -140,12 +140,6 @@ class ByteLRUCache:
         self._report()
         return value, "miss"
 
-    def touch(self, key: Key) -> None:
-        """Mark ``key`` recently used, if cached (no hit or miss counted)."""
-        with self._lock:
-            if key in self._entries:
-                self._entries.move_to_end(key)
-
     def clear(self) -> None:
         with self._lock:
             self._entries.clear()

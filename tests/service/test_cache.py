@@ -129,15 +129,16 @@ def test_get_counts_hits_and_misses_and_refreshes_recency() -> None:
     assert recorder.count("map", "miss") == 1
 
 
-def test_touch_refreshes_recency_without_counting_a_hit() -> None:
+def test_put_of_a_cached_key_refreshes_recency_without_counting_a_hit() -> None:
+    # What the handler relies on to keep a map at least as fresh as its CPGMs.
     recorder = Recorder()
     cache = ByteLRUCache(20, recorder)
     cache.put(("map", "a"), "A", 10)
     cache.put(("map", "b"), "B", 10)
-    cache.touch(("map", "a"))
-    cache.touch(("map", "absent"))  # no error, no entry
+    assert cache.put(("map", "a"), "another A", 10) == "A"
     cache.put(("map", "c"), "C", 10)
     assert cache.keys("map") == ["a", "c"]
+    assert cache.nbytes == 20
     assert recorder.count("map", "hit") == 0
     assert recorder.count("map", "miss") == 0
 

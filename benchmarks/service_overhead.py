@@ -77,14 +77,6 @@ def ensure_wrk() -> tuple[str | None, str]:
     return (path, "installed with apt-get") if path else (None, "apt-get gave no wrk")
 
 
-def _zenoh_session(endpoint: str) -> zenoh.Session:
-    config = zenoh.Config()
-    config.insert_json5("mode", '"client"')
-    config.insert_json5("connect/endpoints", json.dumps([endpoint]))
-    config.insert_json5("scouting/multicast/enabled", "false")
-    return zenoh.open(config)
-
-
 def _zenoh_query(session: zenoh.Session, key: str, payload: bytes) -> bytes:
     for reply in session.get(key, payload=payload, timeout=30.0):
         if reply.ok is not None:
@@ -195,7 +187,7 @@ def run(config: Config) -> Section:
             "maps", maps_request, transport="http", api_key=None, request_id="bench"
         )
         assert primed.ok, primed.body[:200]
-        session = _zenoh_session(server.zenoh_endpoint)
+        session = zenoh_floor.client_session(server.zenoh_endpoint)
         workspace = cpgm.SearchWorkspace()
         costs: dict[str, float] = {}
         zenoh_session = session

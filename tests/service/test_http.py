@@ -444,6 +444,7 @@ def test_health_readiness_and_metrics(service: ServiceHandle) -> None:
         "status": "ready",
         "kernels": True,
         "zenoh": True,
+        "ros2": None,
         "named_maps": {"durable": False, "data_dir": None, "names": 0, "unrecovered": []},
         "stuck_worker": False,
     }
@@ -461,6 +462,7 @@ def test_readiness_without_zenoh(start_service: StartService) -> None:
         "status": "ready",
         "kernels": True,
         "zenoh": None,
+        "ros2": None,
         "named_maps": {"durable": False, "data_dir": None, "names": 0, "unrecovered": []},
         "stuck_worker": False,
     }

@@ -86,6 +86,7 @@ def test_readyz_is_503_while_warming_up_and_200_after(monkeypatch: pytest.Monkey
                 "status": "starting",
                 "kernels": False,
                 "zenoh": False,
+                "ros2": None,
                 "named_maps": {"durable": False, "data_dir": None, "names": 0, "unrecovered": []},
                 "stuck_worker": False,
             }
@@ -99,6 +100,7 @@ def test_readyz_is_503_while_warming_up_and_200_after(monkeypatch: pytest.Monkey
                 "status": "ready",
                 "kernels": True,
                 "zenoh": True,
+                "ros2": None,
                 "named_maps": {"durable": False, "data_dir": None, "names": 0, "unrecovered": []},
                 "stuck_worker": False,
             }

@@ -10,9 +10,11 @@ poses with headings, a smoothed any-angle path, and the metrics of each.
 from __future__ import annotations
 
 import math
+import threading
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal, TypeAlias
+from typing import TYPE_CHECKING, Any, Literal, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
@@ -35,12 +37,28 @@ from cpgm.results import (
 )
 from cpgm.workspace import Search, SearchWorkspace
 
+if TYPE_CHECKING:
+    from cpgm.fields import GoalField
+
 __all__ = ["cell_at_point", "plan", "plan_world"]
 
 Cell: TypeAlias = tuple[int, int]
 Which: TypeAlias = Literal["start", "goal", "via"]
 
 _NO_LANDMARKS = np.empty((1, 0), np.float32)
+_NO_LANDMARKS.setflags(write=False)
+
+
+_THREAD = threading.local()
+
+
+def _thread_workspace() -> SearchWorkspace:
+    """The calling thread's workspace for plans that bring none (never cancelled: nobody
+    else holds it)."""
+    workspace: SearchWorkspace | None = getattr(_THREAD, "workspace", None)
+    if workspace is None:
+        workspace = _THREAD.workspace = SearchWorkspace()
+    return workspace
 
 
 # ------------------------------------------------------------------------ points
@@ -79,9 +97,20 @@ def _bounds(occupancy: OccupancyMap) -> dict[str, Any]:
     }
 
 
-def _check_cell(
+def check_cell(
     cpgm_map: Cpgm, cell: Sequence[int] | npt.NDArray[np.integer[Any]], which: str
 ) -> Cell:
+    """``cell`` as a ``(row, col)`` of ints, or the error of a cell outside the grid."""
+    if (  # the common case, checked cheaply
+        (type(cell) is tuple or type(cell) is list)
+        and len(cell) == 2
+        and type(cell[0]) is int
+        and type(cell[1]) is int
+    ):
+        row, col = cell
+        height, width = cpgm_map.zone.shape
+        if 0 <= row < height and 0 <= col < width:
+            return row, col
     values = list(cell)
     if len(values) != 2 or not all(
         isinstance(v, int | np.integer) and not isinstance(v, bool) for v in values
@@ -102,7 +131,7 @@ def _check_cell(
     return row, col
 
 
-def _blocked(cpgm_map: Cpgm, cell: Cell, which: str) -> errors.CellBlocked:
+def blocked_error(cpgm_map: Cpgm, cell: Cell, which: str) -> errors.CellBlocked:
     """The error of a start or goal in zone obstacle or fatal, with a way out in its details."""
     zone = ZONE_NAMES[int(cpgm_map.zone[cell])]
     kind = errors.StartBlocked if which == "start" else errors.GoalBlocked
@@ -151,6 +180,7 @@ def plan(
     via_yaws: Sequence[float | None] = (),
     workspace: SearchWorkspace | None = None,
     landmarks: Landmarks | None = None,
+    goal_fields: Sequence[GoalField] = (),
 ) -> PlanResult:
     """Plan from cell ``start`` to cell ``goal`` (each ``(row, col)``) on ``cpgm_map``.
 
@@ -163,10 +193,18 @@ def plan(
         at the via points), wrapped into (-pi, pi]: the goal's is the last pose's
         yaw; the start's is used only by a path of one cell.
     workspace : SearchWorkspace
-        Reused work arrays (one per thread); a fresh one when not given.
+        Reused work arrays (one per thread); when not given, the calling thread's own,
+        kept from one call to the next (so a call allocates no per-cell array).
     landmarks : Landmarks
         The tables of the ``"landmarks"`` heuristic, from :func:`~cpgm.build_landmarks`
         for this CPGM and these parameters.
+    goal_fields : sequence of GoalField
+        Fields from :func:`~cpgm.build_goal_field`: a leg to the goal of one that serves
+        these parameters (:meth:`~cpgm.GoalField.serves`) follows it instead of
+        searching (its ``expanded`` is 0, ``search_ms`` the time spent following, and
+        ``goal_field`` true): the least cost, found without a search; the timeout and
+        the expansion limit then do not apply. A leg from a cell the field does not
+        reach is searched, and fails or ends as a search does.
 
     Raises
     ------
@@ -189,12 +227,12 @@ def plan(
     (6.0, 2)
     """
     params = params or PlannerParams()
-    workspace = workspace or SearchWorkspace()
+    workspace = workspace or _thread_workspace()
     if workspace.cancelled:
         raise errors.Cancelled("the workspace was cancelled", expanded=0)
-    start_rc = _check_cell(cpgm_map, start, "start")
-    targets = [_check_cell(cpgm_map, point, "via") for point in via]
-    targets.append(_check_cell(cpgm_map, goal, "goal"))
+    start_rc = check_cell(cpgm_map, start, "start")
+    targets = [check_cell(cpgm_map, point, "via") for point in via]
+    targets.append(check_cell(cpgm_map, goal, "goal"))
     if len(via_yaws) not in (0, len(via)):
         raise errors.InvalidInput("via_yaws needs one yaw (or None) per via point")
     yaws = [_wrap(yaw) for yaw in [*(via_yaws or [None] * len(via)), goal_yaw]]
@@ -203,14 +241,17 @@ def plan(
     if start_zone == Zone.OBSTACLE or (
         start_zone == Zone.FATAL and not params.allow_start_in_fatal
     ):
-        raise _blocked(cpgm_map, start_rc, "start")
+        raise blocked_error(cpgm_map, start_rc, "start")
     grid = _grid(cpgm_map, params, landmarks)
 
     legs: list[_Leg] = []
     current = start_rc
     for index, target in enumerate(targets):
         which: Which = "goal" if index == len(targets) - 1 else "via"
-        leg = _leg(cpgm_map, grid, current, target, which, params, workspace, escape=index == 0)
+        escape = index == 0
+        leg = _field_leg(cpgm_map, goal_fields, current, target, params, escape)
+        if leg is None:
+            leg = _leg(cpgm_map, grid, current, target, which, params, workspace, escape=escape)
         legs.append(leg)
         current = leg.reached
         if leg.stopped_by is not None:
@@ -218,7 +259,7 @@ def plan(
     return _result(cpgm_map, params, legs, targets, start_yaw, yaws)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class _Leg:
     padded: npt.NDArray[np.int64]
     cost: float
@@ -227,6 +268,35 @@ class _Leg:
     expanded: int
     search_ms: float
     stopped_by: errors.SearchLimit | None
+    goal_field: bool = False
+
+
+def _field_leg(
+    cpgm_map: Cpgm,
+    fields: Sequence[GoalField],
+    start: Cell,
+    target: Cell,
+    params: PlannerParams,
+    escape: bool,
+) -> _Leg | None:
+    """The leg to ``target`` along the first of ``fields`` that serves it, or ``None``."""
+    if not fields:
+        return None
+    field = next((f for f in fields if f.serves(cpgm_map, target, params)), None)
+    if field is None:
+        return None
+    if int(cpgm_map.zone[start]) >= Zone.FATAL and not escape:
+        return None  # only the first leg may leave the fatal zone: the search says so
+    started = time.perf_counter()
+    found = field.path_from(cpgm_map, start, params)
+    follow_ms = (time.perf_counter() - started) * 1e3
+    if found is None:
+        return None
+    padded, cost = found
+    width = field.padded_width
+    end = int(padded[-1])
+    reached = (end // width - 1, end % width - 1)
+    return _Leg(padded, cost, reached, target, 0, follow_ms, None, goal_field=True)
 
 
 def _grid(
@@ -255,40 +325,45 @@ def _leg(
     escape: bool,
 ) -> _Leg:
     """Search one leg, ending at ``target`` or, with a tolerance, near it."""
-    width = cpgm_map.shape[1] + 2
+    width = cpgm_map.zone.shape[1] + 2
     radius_cells = params.goal_tolerance_m / cpgm_map.map.resolution
     radius2 = math.floor(radius_cells * radius_cells * (1.0 + 1e-9))
     target_blocked = int(cpgm_map.zone[target]) >= Zone.FATAL
+    landmarks = params.heuristic is Heuristic.LANDMARKS
+    # The landmark bounds' float32 margin varies by cell: reopen, and so keep costs.
     query = search_kernel.SearchQuery(
-        padded_width=width,
-        start=(start[0] + 1) * width + start[1] + 1,
-        goal=(target[0] + 1) * width + target[1] + 1,
-        goal_d2=0,
-        h_offset=0.0,
-        mu1=params.mu1,
-        mu2=params.mu2,
-        gamma=params.effective_gamma,
-        heuristic=int(params.heuristic),
-        p_min=cpgm_map.p_min,
-        motions=params.motions,
-        corner_cutting=params.corner_cutting,
-        escape=escape and params.allow_start_in_fatal,
-        fatal_step_cost=params.fatal_step_cost,
-        reopen=params.heuristic is Heuristic.LANDMARKS,
-        prefer_straight=params.prefer_straight,
-        max_expansions=params.max_expansions or 0,
+        width,  # padded_width
+        (start[0] + 1) * width + start[1] + 1,  # start
+        (target[0] + 1) * width + target[1] + 1,  # goal
+        search_kernel.END_AT_GOAL,  # ends
+        0,  # goal_d2
+        0.0,  # h_offset
+        params.mu1,
+        params.mu2,
+        params.effective_gamma,
+        int(params.heuristic),
+        cpgm_map.p_min,
+        params.motions,
+        params.corner_cutting,
+        escape and params.allow_start_in_fatal,  # escape
+        params.fatal_step_cost,
+        params.prefer_straight,
+        landmarks,  # keep_costs
+        landmarks,  # reopen
+        params.allow_partial,  # track_nearest
+        params.max_expansions or 0,
     )
     if target_blocked:
         # End at the passable cells nearest the target; the heuristic, lowered
         # by its largest value there, still bounds the cost to each of them.
         group = cpgm_map.nearest_passable_ring(target, radius2)
         if not group:
-            raise _blocked(cpgm_map, target, which)
+            raise blocked_error(cpgm_map, target, which)
         goal_d2 = (group[0][0] - target[0]) ** 2 + (group[0][1] - target[1]) ** 2
         offset = max(
             search_kernel.heuristic_at(grid, query, (r + 1) * width + c + 1) for r, c in group
         )
-        query = query._replace(goal_d2=goal_d2, h_offset=offset)
+        query = query._replace(ends=search_kernel.END_NEAR_GOAL, goal_d2=goal_d2, h_offset=offset)
 
     found = workspace.search(grid, query, params.timeout_ms)
     status = found.status
@@ -299,7 +374,7 @@ def _leg(
         if end >= 0:
             return _finish(found, end, target, width)
         if target_blocked:  # no reachable cell near it either: the goal's own error
-            raise _blocked(cpgm_map, target, which)
+            raise blocked_error(cpgm_map, target, which)
         raise cpgm_map.no_path_error(
             start, target, found.expanded, params.motions, params.corner_cutting
         )
@@ -345,24 +420,31 @@ def _result(
     start_yaw: float | None,
     yaws: list[float | None],
 ) -> PlanResult:
-    """Join the legs, then describe (and smooth) the whole path in compiled code."""
-    pieces = [legs[0].padded] + [leg.padded[1:] for leg in legs[1:]]
-    padded = np.concatenate(pieces) if len(pieces) > 1 else pieces[0]
-    ends = tuple(int(i) for i in np.cumsum([piece.size for piece in pieces]) - 1)
+    """Join the legs, then describe (and smooth) the whole path in one compiled call."""
+    ends: tuple[int, ...]
+    if len(legs) == 1:
+        padded = legs[0].padded
+        ends = (int(padded.size) - 1,)
+    else:
+        pieces = [legs[0].padded] + [leg.padded[1:] for leg in legs[1:]]
+        padded = np.concatenate(pieces)
+        ends = tuple(int(i) for i in np.cumsum([piece.size for piece in pieces]) - 1)
     stopped_by = legs[-1].stopped_by
     asked = targets[len(legs) - 1]
-    last_yaw = math.nan if stopped_by is not None else _angle(yaws[len(legs) - 1])
-    grid = cpgm_map.path_grid
-    cells, poses, facts = path_kernel.describe_path(grid, padded, _angle(start_yaw), last_yaw)
-    for end, yaw in zip(ends[:-1], yaws, strict=False):
-        if yaw is not None:
-            poses[end, 2] = yaw
+    out = path_kernel.assemble(
+        cpgm_map.path_grid,
+        padded,
+        np.array(ends, np.int64),
+        _angle(start_yaw),
+        np.array([_angle(yaw) for yaw in yaws[: len(legs)]], np.float64),
+        complete=stopped_by is None,
+        smooth=params.smooth,
+    )
+    cells, facts = out.cells, out.facts
     resolution = cpgm_map.map.resolution
     smoothed = smoothed_metrics = None
-    if params.smooth:
-        points, smooth_poses, smooth_facts = _smooth_legs(
-            grid, cells, ends, _angle(start_yaw), yaws[: len(legs)], stopped_by is None
-        )
+    if out.smoothed is not None:
+        points, smooth_poses, smooth_facts = out.smoothed
         smoothed = SmoothedPath(points, smooth_poses)
         smoothed_metrics = SmoothedMetrics(
             length_cells=smooth_facts.length_cells,
@@ -373,9 +455,8 @@ def _result(
             max_probability=smooth_facts.max_probability,
             collision_integral_m=smooth_facts.collision_integral * resolution,
         )
-    zones = facts.zone_counts
+    safe, caution, danger, fatal = facts.zone_counts[: Zone.OBSTACLE].tolist()
     nodes = int(cells.shape[0])
-    grey = int(zones[Zone.DANGER] + zones[Zone.CAUTION])
     reached = legs[-1].reached
     metrics = PathMetrics(
         cost=float(sum(leg.cost for leg in legs)),
@@ -383,100 +464,39 @@ def _result(
         length_m=facts.length_cells * resolution,
         turns=facts.turns,
         nodes=nodes,
-        dangerous_nodes=int(zones[Zone.DANGER]),
-        dangerous_node_ratio=int(zones[Zone.DANGER]) / nodes,
-        danger_or_caution_nodes=grey,
-        danger_or_caution_ratio=grey / nodes,
-        zone_counts=PathZoneCounts(
-            safe=int(zones[Zone.SAFE]),
-            caution=int(zones[Zone.CAUTION]),
-            danger=int(zones[Zone.DANGER]),
-        ),
-        fatal_steps=int(zones[Zone.FATAL]),
+        dangerous_nodes=danger,
+        dangerous_node_ratio=danger / nodes,
+        danger_or_caution_nodes=danger + caution,
+        danger_or_caution_ratio=(danger + caution) / nodes,
+        zone_counts=PathZoneCounts(safe=safe, caution=caution, danger=danger),
+        fatal_steps=fatal,
         min_clearance_m=facts.clearance_cells * resolution,
         max_probability=facts.max_probability,
         mean_probability=facts.mean_probability,
         collision_integral_m=facts.collision_integral * resolution,
         expanded=sum(leg.expanded for leg in legs),
-        optimal=params.admissible and stopped_by is None,
+        optimal=stopped_by is None
+        and (all(leg.goal_field for leg in legs) or params.admissible_on(cpgm_map.p_min)),
+        goal_field=all(leg.goal_field for leg in legs),
         build_ms=cpgm_map.build_ms,
         search_ms=sum(leg.search_ms for leg in legs),
         goal_offset_m=math.dist(reached, asked) * resolution,
         smoothed=smoothed_metrics,
         legs=tuple(
-            _leg_metrics(leg, facts_of, resolution)
-            for leg, facts_of in _leg_facts(cells, ends, legs)
+            LegMetrics(
+                cost=leg.cost,
+                length_m=float(length) * resolution,
+                turns=int(turns),
+                nodes=int(count),
+                expanded=leg.expanded,
+                search_ms=leg.search_ms,
+                goal_offset_m=math.dist(leg.reached, leg.target) * resolution,
+                goal_field=leg.goal_field,
+            )
+            for leg, (length, turns, count) in zip(legs, out.legs.tolist(), strict=True)
         ),
     )
-    return PlanResult(cells, poses, metrics, reached, ends, smoothed, stopped_by)
-
-
-def _leg_facts(
-    cells: npt.NDArray[np.int64], ends: tuple[int, ...], legs: list[_Leg]
-) -> list[tuple[_Leg, npt.NDArray[np.int64]]]:
-    starts = (0, *ends[:-1])
-    return [(leg, cells[a : b + 1]) for leg, a, b in zip(legs, starts, ends, strict=True)]
-
-
-def _leg_metrics(leg: _Leg, cells: npt.NDArray[np.int64], resolution: float) -> LegMetrics:
-    steps = np.diff(cells, axis=0)
-    diagonal = np.all(steps != 0, axis=1)
-    length = float(np.count_nonzero(~diagonal) + math.sqrt(2.0) * np.count_nonzero(diagonal))
-    return LegMetrics(
-        cost=leg.cost,
-        length_m=length * resolution,
-        turns=int(np.count_nonzero(np.any(steps[1:] != steps[:-1], axis=1))),
-        nodes=int(cells.shape[0]),
-        expanded=leg.expanded,
-        search_ms=leg.search_ms,
-        goal_offset_m=math.dist(leg.reached, leg.target) * resolution,
-    )
-
-
-def _smooth_legs(
-    grid: path_kernel.PathGrid,
-    cells: npt.NDArray[np.int64],
-    ends: tuple[int, ...],
-    start_yaw: float,
-    yaws: list[float | None],
-    complete: bool,
-) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], path_kernel.PathFacts]:
-    """Smooth each leg on its own, so that the smoothed path passes every via point."""
-    starts = (0, *ends[:-1])
-    parts = []
-    for index, (a, b) in enumerate(zip(starts, ends, strict=True)):
-        last = index == len(ends) - 1
-        yaw = yaws[index] if (complete or not last) else None
-        parts.append(path_kernel.smooth_path(grid, cells[a : b + 1], start_yaw, _angle(yaw)))
-    if len(parts) == 1:
-        return parts[0]
-    points = np.concatenate([parts[0][0]] + [part[0][1:] for part in parts[1:]])
-    joints = np.cumsum([len(part[0]) - 1 for part in parts])  # where each leg ends
-    last_yaw = _angle(yaws[len(parts) - 1]) if complete else math.nan
-    poses = path_kernel.poses_of(grid, points, start_yaw, last_yaw)
-    for joint, yaw in zip(joints[:-1], yaws, strict=False):
-        if yaw is not None:
-            poses[joint, 2] = yaw
-    facts = [part[2] for part in parts]
-    joined = path_kernel.PathFacts(
-        length_cells=sum(f.length_cells for f in facts),
-        turns=_turns(points),
-        zone_counts=facts[0].zone_counts,
-        max_probability=max(f.max_probability for f in facts),
-        mean_probability=math.nan,
-        clearance_cells=min(f.clearance_cells for f in facts),
-        collision_integral=sum(f.collision_integral for f in facts),
-    )
-    return points, poses, joined
-
-
-def _turns(points: npt.NDArray[np.float64]) -> int:
-    """Waypoints where the heading changes (a reversal counts)."""
-    segments = np.diff(points, axis=0)
-    before, after = segments[:-1], segments[1:]
-    cross = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0]
-    dot = (before * after).sum(axis=1)
-    return int(np.count_nonzero((cross != 0) | (dot < 0)))
+    return PlanResult(cells, out.poses, metrics, reached, ends, smoothed, stopped_by)
 
 
 def _wrap(yaw: float | None) -> float | None:

@@ -10,7 +10,6 @@ import numpy as np
 import numpy.typing as npt
 
 from cpgm._kernels import search as search_kernel
-from cpgm._kernels.clock import clock_ns
 
 __all__ = ["Search", "SearchWorkspace"]
 
@@ -65,8 +64,9 @@ class SearchWorkspace:
     ) -> Search:
         """Run one search; the result knows how to trace its paths while this workspace lasts."""
         generation = self._prepare(grid.costs.size)
+        # time.monotonic_ns reads the kernel's clock (CLOCK_MONOTONIC) without a kernel call.
         self._control[search_kernel.CONTROL_DEADLINE] = (
-            0 if timeout_ms is None else clock_ns() + math.ceil(timeout_ms * 1e6)
+            0 if timeout_ms is None else time.monotonic_ns() + math.ceil(timeout_ms * 1e6)
         )
         started = time.perf_counter()
         status, expanded, end, best, self._arrays = search_kernel.run_search(
@@ -83,8 +83,8 @@ class SearchWorkspace:
                 cells, self.heap_capacity, self._control
             )
             self._generation = 1
-        elif self._generation > np.iinfo(np.int32).max - 2:
-            self._arrays.stamp.fill(0)
+        elif self._generation + 1 >= search_kernel.STAMP_LIMIT:
+            self._arrays.state.fill(0)
             self._generation = 1
         generation = self._generation
         self._generation += 2  # the search uses generation (open) and generation + 1 (closed)
@@ -106,18 +106,22 @@ class Search:
     search_ms: float
 
     def path_to(self, cell: int) -> tuple[npt.NDArray[np.int64], float]:
-        """Padded cells from the start to ``cell`` (closed by this search), and its cost."""
-        arrays = self.workspace._arrays
-        return search_kernel.trace(arrays, self.query.padded_width, cell), float(arrays.g[cell])
+        """Padded cells from the start to ``cell`` (closed by this search), and their cost
+        (summed along them as the search summed it)."""
+        return search_kernel.trace_cost(self.grid, self.workspace._arrays, self.query, cell)
 
     def closed(self) -> npt.NDArray[np.bool_]:
         """Per padded cell of the grid: expanded by this search (its cost is then final)."""
         cells = self.grid.costs.size
-        return np.asarray(self.workspace._arrays.stamp[:cells] == self.generation + 1)
+        stamps = self.workspace._arrays.state[:cells] >> search_kernel.STAMP_SHIFT
+        return np.asarray(stamps == self.generation + 1)
 
     def costs(self) -> npt.NDArray[np.float64]:
         """Per padded cell of the grid: the cost this search reached it with (a copy;
-        meaningful where :meth:`closed`)."""
+        meaningful where :meth:`closed`). Only a search that kept its costs
+        (``SearchQuery.keep_costs``) has them."""
+        if not self.query.keep_costs:
+            raise ValueError("this search kept no per-cell costs (SearchQuery.keep_costs)")
         return self.workspace._arrays.g[: self.grid.costs.size].copy()
 
     def nearest_reached(self, radius2: int) -> int:

@@ -11,21 +11,24 @@ cell coordinates (cell ``[r, c]`` spans ``r - 0.5 .. r + 0.5``), and at
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 from numba import njit
 
 from cpgm._kernels import readonly
-from cpgm.model import Zone
+from cpgm.model import Zone, turned
 
 __all__ = [
     "BLOCK",
+    "Assembled",
     "PathFacts",
     "PathGrid",
+    "assemble",
     "block_counts",
     "clearance_cells",
+    "count_turns",
     "describe_path",
     "path_grid",
     "poses_of",
@@ -40,6 +43,7 @@ _ZONES = len(Zone)
 _NOWHERE = 1 << 62
 _SLACK = 1e-9
 _NO_BLOCK = 1 << 30
+_NEAR_RINGS = 4  # cell rings a clearance query scans before it scans blocks
 
 
 class PathGrid(NamedTuple):
@@ -148,6 +152,25 @@ def _scan_block(grid: PathGrid, r: int, c: int, rb: int, cb: int, best: int) -> 
     return best
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _near_clearance2(grid: PathGrid, r: int, c: int) -> int:
+    """The squared distance from ``[r, c]`` to the nearest blocked cell when it is within
+    :data:`_NEAR_RINGS` cells, else -1: the rings of cells around it, nearest first,
+    until no farther ring can hold a nearer cell."""
+    height, width = grid.blocked.shape
+    best = _NOWHERE
+    for k in range(1, _NEAR_RINGS + 1):
+        for rr in range(max(r - k, 0), min(r + k, height - 1) + 1):
+            edge = rr == r - k or rr == r + k
+            step = 1 if edge else 2 * k
+            for cc in range(c - k, c + k + 1, step):
+                if 0 <= cc < width and grid.blocked[rr, cc]:
+                    best = min(best, (rr - r) * (rr - r) + (cc - c) * (cc - c))
+        if best <= (k + 1) * (k + 1):
+            return int(best)
+    return -1
+
+
 @njit(cache=True, nogil=True)
 def _clearance2(grid: PathGrid, r: int, c: int) -> int:
     """Squared distance [cells^2] from cell ``[r, c]`` to the nearest blocked cell, or -1.
@@ -162,6 +185,13 @@ def _clearance2(grid: PathGrid, r: int, c: int) -> int:
     first = int(grid.empty_rings[br, bc])
     if first >= _NO_BLOCK:
         return -1
+    if first == 0:
+        # An obstacle in the cell's own block: most paths pass a few cells from one, so
+        # look at the rings of cells around it first (ring k is k cells away in the
+        # larger axis, so every cell past ring k is more than k away).
+        best = _near_clearance2(grid, r, c)
+        if best >= 0:
+            return best
     best = _NOWHERE
     for ring in range(first, max(rows_b, cols_b) + 1):
         nearest = 0 if ring == 0 else (ring - 1) * BLOCK + 1
@@ -266,6 +296,38 @@ def _poses(
     return poses
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _count_turns(points: npt.NDArray[Any]) -> int:
+    """Points of ``(N, 2)`` ``points`` (cells, or waypoints) where the heading turns."""
+    turns = 0
+    for i in range(2, points.shape[0]):
+        if turned(
+            points[i - 1, 0] - points[i - 2, 0],
+            points[i - 1, 1] - points[i - 2, 1],
+            points[i, 0] - points[i - 1, 0],
+            points[i, 1] - points[i - 1, 1],
+        ):
+            turns += 1
+    return turns
+
+
+@njit(cache=True, nogil=True)
+def _count_cell_turns(cells: npt.NDArray[np.int64]) -> int:
+    return _count_turns(cells)
+
+
+@njit(cache=True, nogil=True)
+def _count_point_turns(points: npt.NDArray[np.float64]) -> int:
+    return _count_turns(points)
+
+
+def count_turns(points: npt.NDArray[np.int64] | npt.NDArray[np.float64]) -> int:
+    """Turns of a path given as ``(N, 2)`` cells or waypoints (see :func:`cpgm.model.turned`)."""
+    if points.dtype == np.int64:
+        return int(_count_cell_turns(np.ascontiguousarray(points)))
+    return int(_count_point_turns(np.ascontiguousarray(points, np.float64)))
+
+
 @njit(cache=True, nogil=True)
 def _describe(
     grid: PathGrid, padded: npt.NDArray[np.int64], first_yaw: float, last_yaw: float
@@ -278,7 +340,6 @@ def _describe(
     zones = np.zeros(_ZONES, np.int64)
     length = 0.0
     integral = 0.0
-    turns = 0
     p_max = 0.0
     p_sum = 0.0
     least = _new_least()
@@ -297,10 +358,7 @@ def _describe(
             step = math.sqrt(2.0) if dr != 0 and dc != 0 else 1.0
             length += step
             integral += step * (p + _probability(grid, cells[i - 1, 0], cells[i - 1, 1])) / 2.0
-            if i > 1 and (
-                dr != cells[i - 1, 0] - cells[i - 2, 0] or dc != cells[i - 1, 1] - cells[i - 2, 1]
-            ):
-                turns += 1
+    turns = _count_turns(cells)
     facts = PathFacts(length, turns, zones, p_max, p_sum / count, least[_LEAST], integral)
     return cells, _poses(grid, points, first_yaw, last_yaw), facts
 
@@ -486,7 +544,6 @@ def _smoothed(
     least = _new_least()
     _lower_least(grid, least, first[0], first[1])
     length = 0.0
-    turns = 0
     for i in range(1, count):
         a, b = cells[keep[i - 1]], cells[keep[i]]
         dr, dc = b[0] - a[0], b[1] - a[1]
@@ -507,10 +564,7 @@ def _smoothed(
             _lower_least(grid, least, b[0], b[1])
         else:
             _segment(grid, a[0], a[1], b[0], b[1], facts, least, True)
-        if i > 1:
-            pr, pc = cells[keep[i - 2]]
-            if (a[0] - pr) * dc != (a[1] - pc) * dr or (a[0] - pr) * dr + (a[1] - pc) * dc < 0:
-                turns += 1
+    turns = _count_turns(points)
     result = PathFacts(length, turns, zones, facts[1], np.nan, least[_LEAST], facts[0])
     return points, _poses(grid, points, first_yaw, last_yaw), result
 
@@ -533,6 +587,160 @@ def poses_of(
 ) -> npt.NDArray[np.float64]:
     """``(N, 3)`` world poses of points in cell coordinates: see :func:`_poses`."""
     return _poses(grid, np.ascontiguousarray(points, np.float64), float(first_yaw), float(last_yaw))
+
+
+# -------------------------------------------------------------- a whole plan
+class Assembled(NamedTuple):
+    """What :func:`assemble` makes of a path of one or more legs."""
+
+    cells: npt.NDArray[np.int64]
+    """``(N, 2)`` cells ``[row, col]``."""
+    poses: npt.NDArray[np.float64]
+    """``(N, 3)`` world ``x, y, yaw``."""
+    facts: PathFacts
+    legs: npt.NDArray[np.float64]
+    """``(L, 3)``: per leg, its length [cells], turns and cells."""
+    smoothed: tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], PathFacts] | None
+    """The smoothed path's points, poses and facts, when asked."""
+
+
+@njit(cache=True, nogil=True)
+def _assemble(
+    costs: npt.NDArray[np.float32],
+    padded_width: int,
+    zone: npt.NDArray[np.uint8],
+    blocked: npt.NDArray[np.uint8],
+    counts: npt.NDArray[np.int32],
+    empty_rings: npt.NDArray[np.int32],
+    resolution: float,
+    origin_x: float,
+    origin_y: float,
+    origin_yaw: float,
+    padded: npt.NDArray[np.int64],
+    ends: npt.NDArray[np.int64],
+    start_yaw: float,
+    yaws: npt.NDArray[np.float64],
+    complete: bool,
+    smooth: bool,
+) -> tuple[Any, ...]:
+    grid = PathGrid(
+        costs, padded_width, zone, blocked, counts, empty_rings, resolution, origin_x,
+        origin_y, origin_yaw,
+    )  # fmt: skip
+    legs = ends.shape[0]
+    last_yaw = yaws[legs - 1] if complete else math.nan
+    cells, poses, facts = _describe(grid, padded, start_yaw, last_yaw)
+    for leg in range(legs - 1):  # the via points' yaws
+        if not math.isnan(yaws[leg]):
+            poses[ends[leg], 2] = yaws[leg]
+    leg_facts = np.empty((legs, 3), np.float64)
+    first = 0
+    for leg in range(legs):
+        straight = diagonal = 0
+        for i in range(first + 1, ends[leg] + 1):
+            if cells[i, 0] != cells[i - 1, 0] and cells[i, 1] != cells[i - 1, 1]:
+                diagonal += 1
+            else:
+                straight += 1
+        leg_facts[leg, 0] = straight + math.sqrt(2.0) * diagonal
+        leg_facts[leg, 1] = _count_turns(cells[first : ends[leg] + 1])  # (inlined)
+        leg_facts[leg, 2] = ends[leg] + 1 - first
+        first = ends[leg]
+    points = np.empty((0, 2), np.float64)
+    smooth_poses = np.empty((0, 3), np.float64)
+    smooth_facts = facts
+    if smooth:
+        points, smooth_poses, smooth_facts = _smooth_legs(
+            grid, cells, ends, start_yaw, yaws, complete
+        )
+    return (
+        cells, poses, _plain(facts), leg_facts, points, smooth_poses, _plain(smooth_facts)
+    )  # fmt: skip
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _plain(facts: PathFacts) -> tuple[Any, ...]:
+    """``facts`` as a plain tuple: Python builds it back without looking its class up."""
+    return (
+        facts.length_cells, facts.turns, facts.zone_counts, facts.max_probability,
+        facts.mean_probability, facts.clearance_cells, facts.collision_integral,
+    )  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def _smooth_legs(
+    grid: PathGrid,
+    cells: npt.NDArray[np.int64],
+    ends: npt.NDArray[np.int64],
+    start_yaw: float,
+    yaws: npt.NDArray[np.float64],
+    complete: bool,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], PathFacts]:
+    """Smooth each leg on its own, so that the smoothed path passes every via point."""
+    legs = ends.shape[0]
+    if legs == 1:
+        return _smoothed(grid, cells, start_yaw, yaws[0] if complete else math.nan)
+    parts = []
+    first = 0
+    for leg in range(legs):
+        yaw = yaws[leg] if (complete or leg < legs - 1) else math.nan
+        leg_cells = np.ascontiguousarray(cells[first : ends[leg] + 1])
+        parts.append(_smoothed(grid, leg_cells, start_yaw, yaw))
+        first = ends[leg]
+    count = 1
+    for leg in range(legs):
+        count += parts[leg][0].shape[0] - 1
+    points = np.empty((count, 2), np.float64)
+    joints = np.empty(legs, np.int64)  # where each leg ends in points
+    points[0] = parts[0][0][0]
+    at = 0
+    for leg in range(legs):
+        leg_points = parts[leg][0]
+        points[at + 1 : at + leg_points.shape[0]] = leg_points[1:]
+        at += leg_points.shape[0] - 1
+        joints[leg] = at
+    poses = _poses(grid, points, start_yaw, yaws[legs - 1] if complete else math.nan)
+    for leg in range(legs - 1):
+        if not math.isnan(yaws[leg]):
+            poses[joints[leg], 2] = yaws[leg]
+    length = integral = 0.0
+    p_max = -np.inf
+    clearance = np.inf
+    for part in parts:
+        facts = part[2]
+        length += facts.length_cells
+        p_max = max(p_max, facts.max_probability)
+        clearance = min(clearance, facts.clearance_cells)
+        integral += facts.collision_integral
+    joined = PathFacts(
+        length, _count_turns(points), parts[0][2].zone_counts, p_max, math.nan, clearance,
+        integral,
+    )  # fmt: skip
+    return points, poses, joined
+
+
+def assemble(
+    grid: PathGrid,
+    padded: npt.NDArray[np.int64],
+    ends: npt.NDArray[np.int64],
+    start_yaw: float,
+    yaws: npt.NDArray[np.float64],
+    *,
+    complete: bool,
+    smooth: bool,
+) -> Assembled:
+    """A path of legs joined end to end (``padded`` cells, leg ``i`` ending at index
+    ``ends[i]``): its cells, poses and facts, each leg's, and the smoothed path (each leg
+    smoothed on its own, so that it passes every via point), in one compiled call.
+
+    ``yaws[i]`` [rad] is the yaw asked at the end of leg ``i`` (NaN: none); with
+    ``complete`` false (a partial path) the last leg's is not used.
+    """
+    cells, poses, facts, legs, points, smooth_poses, smooth_facts = _assemble(
+        *grid, padded, ends, float(start_yaw), yaws, bool(complete), bool(smooth)
+    )
+    smoothed = (points, smooth_poses, PathFacts(*smooth_facts)) if smooth else None
+    return Assembled(cells, poses, PathFacts(*facts), legs, smoothed)
 
 
 def path_grid(

@@ -14,7 +14,7 @@ STAMP_BENCH := $(VENV)/.installed-bench
 STAMP_DOCS := $(VENV)/.installed-docs
 SOURCES := pyproject.toml client/pyproject.toml uv.lock
 
-.PHONY: run test lint typecheck pytest chromium schemas bench paper soak lock venv container-test clean
+.PHONY: run test lint typecheck pytest chromium redis schemas bench paper soak lock venv container-test clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -49,12 +49,17 @@ lint: $(STAMP_TEST)
 typecheck: $(STAMP_TEST)
 	$(BIN)/mypy
 
-pytest: $(STAMP_TEST) chromium
+pytest: $(STAMP_TEST) chromium redis
 	$(BIN)/pytest
 
 # Debian's chromium for the viewer's browser tests (installed when missing, as root).
 chromium:
 	scripts/ensure-chromium
+
+# Debian's redis-server for the shared-store tests (installed when missing, as root);
+# tests start their own servers on loopback ports, never the package's service.
+redis:
+	scripts/ensure-redis
 
 test: lint typecheck pytest
 

@@ -14,6 +14,7 @@ from cpgm_client import zenoh_config as client_config
 import cpgm
 from tests.support.app import ServiceHandle, running_service
 from tests.support.live import LiveServer
+from tests.support.redis import RedisServer
 from tests.support.settings import make_settings
 from tests.support.zenoh import wait_for_queryable
 
@@ -72,3 +73,11 @@ def live_session(live_server: LiveServer) -> Iterator[zenoh.Session]:
         for route in ("plan", "maps"):
             wait_for_queryable(session, f"cpgm/{route}")
         yield session
+
+
+@pytest.fixture(scope="session")
+def redis_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[RedisServer]:
+    """One real ``redis-server`` for the session (AOF on, in a temp dir); tests that
+    kill it start their own. Tests keep apart by key prefix (``store_settings``)."""
+    with RedisServer(tmp_path_factory.mktemp("redis")) as server:
+        yield server

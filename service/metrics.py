@@ -64,6 +64,40 @@ class ServiceMetrics:
             buckets=_MS_BUCKETS,
             registry=r,
         )
+        # The shared store (CPGM_STORE_URL); all zero without one.
+        self.store_available = Gauge(
+            "cpgm_store_available", "1 while the shared store (Redis) answers", registry=r
+        )
+        self.store_requests = Counter(
+            "cpgm_store_requests",
+            "Shared store operations: ok, unavailable, corrupt (a value refused), conflict",
+            ["op", "outcome"],
+            registry=r,
+        )
+        self.store_seconds = Histogram(
+            "cpgm_store_seconds",
+            "Time of a shared store operation (get_grid: a fetch; decode_grid: its check)",
+            ["op"],
+            buckets=_MS_BUCKETS,
+            registry=r,
+        )
+        self.store_lookups = Counter(
+            "cpgm_store_lookups",
+            "Grids asked of the shared store: hit (found), miss (not there)",
+            ["result"],
+            registry=r,
+        )
+        self.store_log_lag_seconds = Histogram(
+            "cpgm_store_log_lag_seconds",
+            "From a version's append (by any replica) to its use here",
+            buckets=_MS_BUCKETS,
+            registry=r,
+        )
+        self.store_log_behind = Gauge(
+            "cpgm_store_log_behind",
+            "Versions of the names held here that are in the log and not yet applied",
+            registry=r,
+        )
         self.ready = Gauge(
             "cpgm_ready", "1 once kernels are warm and queryables declared", registry=r
         )

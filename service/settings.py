@@ -16,7 +16,7 @@ from typing import Literal
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-__all__ = ["HttpSettings", "Settings", "ZenohSettings", "environment_names"]
+__all__ = ["HttpSettings", "Settings", "StoreSettings", "ZenohSettings", "environment_names"]
 
 GIB = 1 << 30
 MIB = 1 << 20
@@ -79,6 +79,72 @@ class ZenohSettings(BaseSettings):
     prefix: str = Field("cpgm", min_length=1, description="Key prefix of the queryables.")
 
 
+class StoreSettings(BaseSettings):
+    """The shared store (``CPGM_STORE_*``): Redis when ``url`` is set, else none.
+
+    With no URL every replica keeps its maps to itself, as it always has; the
+    other settings of the group are then unused.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="CPGM_STORE_", extra="ignore", frozen=True)
+
+    url: SecretStr | None = Field(
+        None,
+        description="redis://host:6379/0 (rediss:// for TLS), user and password in it or "
+        "below; unset: no shared store.",
+    )
+    username: str | None = Field(
+        None, description="Redis ACL user, when the URL has none (e.g. from a Secret)."
+    )
+    password: SecretStr | None = Field(
+        None, description="Redis password, when the URL has none (e.g. from a Secret)."
+    )
+    tls_ca_file: Path | None = Field(
+        None, description="CA bundle that signed the Redis server's certificate (rediss://)."
+    )
+    prefix: str = Field(
+        "cpgm:",
+        min_length=1,
+        max_length=64,
+        description="Prefix of every key the service reads or writes.",
+    )
+    connect_timeout_s: float = Field(
+        1.0, gt=0, description="Longest wait to open a connection to Redis [s]."
+    )
+    timeout_s: float = Field(
+        2.0, gt=0, description="Longest wait for one Redis command's answer [s]."
+    )
+    health_interval_s: float = Field(
+        0.5,
+        gt=0,
+        description="While Redis answers, it is pinged this often; while it does not, "
+        "reconnection is tried this often [s].",
+    )
+    retry_after_s: int = Field(2, ge=1, description="Retry-After of STORE_UNAVAILABLE answers [s].")
+    follow_block_ms: int = Field(
+        1000,
+        ge=10,
+        le=60_000,
+        description="Longest XREAD BLOCK of a replica following the logs of its names "
+        "[ms] (new entries wake it at once).",
+    )
+    log_keep: int = Field(
+        10_000,
+        ge=16,
+        description="Records kept per name in its log (older ones are trimmed, never the "
+        "newest with a stored grid).",
+    )
+    max_record_bytes: int = Field(
+        64 * MIB, ge=1024, description="Largest log record taken back from Redis [bytes]."
+    )
+
+    @field_validator("url", "password", "username", "tls_ca_file", mode="before")
+    @classmethod
+    def _empty_is_unset(cls, value: object) -> object:
+        # compose and Kubernetes pass an unset variable through as "".
+        return None if value == "" else value
+
+
 class Settings(BaseSettings):
     """Every knob of the service; the README's settings table lists them."""
 
@@ -86,6 +152,7 @@ class Settings(BaseSettings):
 
     http: HttpSettings = Field(default_factory=HttpSettings)
     zenoh: ZenohSettings = Field(default_factory=ZenohSettings)
+    store: StoreSettings = Field(default_factory=StoreSettings)
 
     workers: int = Field(
         default_factory=lambda: os.cpu_count() or 1, ge=1, description="Planning threads."
@@ -141,7 +208,11 @@ class Settings(BaseSettings):
         return None if value == "" else value
 
 
-_GROUPS: dict[str, type[BaseSettings]] = {"http": HttpSettings, "zenoh": ZenohSettings}
+_GROUPS: dict[str, type[BaseSettings]] = {
+    "http": HttpSettings,
+    "zenoh": ZenohSettings,
+    "store": StoreSettings,
+}
 
 
 def environment_names() -> Iterator[tuple[str, str]]:

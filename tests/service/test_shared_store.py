@@ -31,6 +31,7 @@ from service.shared_store import (
     redacted,
 )
 from service.store_codec import encode_grid
+from tests.paths import REPO
 from tests.support.net import wait_until
 from tests.support.redis import RedisServer, store_settings
 from tests.support.tls import CertificateAuthority
@@ -508,3 +509,32 @@ def test_the_same_append_again_is_not_a_conflict(store: SharedStore) -> None:
     with pytest.raises(AppendConflict):
         store.append("r", 1, record + b" ", occupancy.map_id, grid_stored=True)
     assert store.records("r") == [Record("r", 1, record)]
+
+
+def test_the_documented_acl_user_can_do_everything(tmp_path: Path) -> None:
+    """docs/deploy.md's ACL line, as it is there: the store works with nothing more."""
+    docs = (REPO / "docs" / "deploy.md").read_text()
+    line = next(text for text in docs.splitlines() if text.startswith("ACL SETUSER cpgm "))
+    occupancy = _map(70)
+    with RedisServer(tmp_path / "redis") as server:
+        with _raw(server) as raw:
+            raw.execute_command(*line.replace(">PASSWORD", ">pw").split())
+        settings = store_settings(server.url, username="cpgm", password="pw", prefix="cpgm:")
+        with SharedStore(settings, max_cells=MAX_CELLS) as store:
+            store.start(wait_s=5)
+            assert store.status().durable, store.status()
+            store.put_grid(occupancy.map_id, encode_grid(occupancy))
+            assert store.load_map(occupancy.map_id) is not None
+            store.append("acl", 1, b"one", occupancy.map_id, grid_stored=True)
+            store.append("acl", 2, b"two", occupancy.map_id, grid_stored=False)
+            assert store.latest("acl") == (2, occupancy.map_id)
+            assert [r.data for r in store.records("acl")] == [b"one", b"two"]
+            assert store.names() == ["acl"]
+            assert store.locate(occupancy.map_id) == ("acl", 2)
+            assert store.follow({"acl": 1}, block_ms=10) == [Record("acl", 2, b"two")]
+        # And the user reaches nothing outside its prefix.
+        other = store_settings(server.url, username="cpgm", password="pw", prefix="other:")
+        with SharedStore(other, max_cells=MAX_CELLS) as outside:
+            outside.start(wait_s=5)
+            with pytest.raises(StoreUnavailable, match="refused the command"):
+                outside.latest("acl")

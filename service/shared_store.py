@@ -52,6 +52,7 @@ slots, which Redis Cluster would refuse.
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 import contextlib
 import dataclasses
 import json
@@ -88,6 +89,7 @@ from service.store_codec import decode_grid, encoded_bound
 
 __all__ = [
     "AppendConflict",
+    "Head",
     "Record",
     "SharedStore",
     "StoreCorrupt",
@@ -183,6 +185,19 @@ class Record:
     name: str
     version: int
     data: bytes
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Head:
+    """Where a name stands in the store."""
+
+    name: str
+    version: int
+    """The latest version."""
+    map_id: str
+    """The latest version's map_id."""
+    snapshot: int
+    """The newest version whose grid is stored (``grid:<map_id>``); 0 when none is."""
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -299,19 +314,20 @@ class SharedStore:
         self._append_script: Any = None
         self._monitor: asyncio.Task[None] | None = None
         self._closed = False
+        self._asked = False
 
     # ------------------------------------------------------------ life cycle
     def start(self, wait_s: float | None = None) -> None:
         """Start the loop, the clients and the health monitor.
 
-        With ``wait_s``, wait that long for Redis to answer once (it may stay
-        unavailable: the monitor keeps trying, and :attr:`available` says so).
+        With ``wait_s``, wait up to that long for the first ping's outcome (Redis
+        may be away: the monitor keeps trying, and :attr:`available` says so).
         """
         self._thread.start()
         asyncio.run_coroutine_threadsafe(self._open(), self._loop).result(10)
         if wait_s is not None:
             deadline = time.monotonic() + wait_s
-            while not self._available and time.monotonic() < deadline:
+            while not self._asked and time.monotonic() < deadline:
                 time.sleep(0.01)
 
     def close(self) -> None:
@@ -374,6 +390,11 @@ class SharedStore:
     def available(self) -> bool:
         return self._available
 
+    @property
+    def asked(self) -> bool:
+        """Redis has been pinged at least once (so :attr:`available` is an answer)."""
+        return self._asked
+
     def status(self) -> StoreStatus:
         with self._lock:
             return StoreStatus(
@@ -418,6 +439,7 @@ class SharedStore:
                 raise
             except Exception as exc:
                 self._mark(False, _describe(exc))
+            self._asked = True
             await asyncio.sleep(self.settings.health_interval_s)
 
     async def _ping(self) -> None:
@@ -619,22 +641,30 @@ class SharedStore:
 
         await self._op("append", append)
 
-    async def alatest(self, name: str) -> tuple[int, str] | None:
-        """``(latest version, its map_id)`` of ``name``, or ``None`` for an unknown name."""
+    async def ahead(self, name: str) -> Head | None:
+        """The latest version of ``name``, its map_id and newest stored grid; ``None``: unknown."""
         _check_name(name)
         key = self._key("name", name)
 
-        async def latest(client: aioredis.Redis) -> tuple[int, str] | None:
-            fields = await client.hmget(key, ["version", "map_id"])
+        async def head(client: aioredis.Redis) -> Head | None:
+            fields = await client.hmget(key, ["version", "map_id", "snapshot"])
             if fields[0] is None:
                 return None
             version = _parse_version(fields[0], key)
             map_id = _text(fields[1]) if fields[1] is not None else ""
             if not _MAP_ID.fullmatch(map_id):
                 raise StoreCorrupt("name hash has no valid map_id", key)
-            return version, map_id
+            snapshot = _parse_version(fields[2], key) if fields[2] is not None else 0
+            if snapshot > version:
+                raise StoreCorrupt("name hash has a stored grid newer than its latest", key)
+            return Head(name, version, map_id, snapshot)
 
-        return await self._op("latest", latest)
+        return await self._op("head", head)
+
+    async def alatest(self, name: str) -> int:
+        """The latest version of ``name``; 0 for an unknown name."""
+        head = await self.ahead(name)
+        return 0 if head is None else head.version
 
     async def arecords(self, name: str, after: int = 0, limit: int = _READ_COUNT) -> list[Record]:
         """Up to ``limit`` records of ``name`` after version ``after``, in version order."""
@@ -737,7 +767,10 @@ class SharedStore:
     ) -> None:
         self._call(self.aappend(name, version, record, map_id, grid_stored=grid_stored))
 
-    def latest(self, name: str) -> tuple[int, str] | None:
+    def head(self, name: str) -> Head | None:
+        return self._call(self.ahead(name))
+
+    def latest(self, name: str) -> int:
         return self._call(self.alatest(name))
 
     def records(self, name: str, after: int = 0, limit: int = _READ_COUNT) -> list[Record]:
@@ -756,9 +789,13 @@ class SharedStore:
             block / 1000 + self.settings.connect_timeout_s + 2 * self.settings.timeout_s,
         )
 
-    def submit(self, coroutine: Coroutine[Any, Any, T]) -> asyncio.Future[T]:
-        """Run ``coroutine`` on the store's loop (a follower task); its asyncio future."""
-        return asyncio.wrap_future(asyncio.run_coroutine_threadsafe(coroutine, self._loop))
+    def run(self, coroutine: Coroutine[Any, Any, T], bound_s: float) -> T:
+        """Run ``coroutine`` on the store's loop and wait for it at most ``bound_s``."""
+        return self._call(coroutine, bound_s)
+
+    def submit(self, coroutine: Coroutine[Any, Any, T]) -> concurrent.futures.Future[T]:
+        """Start ``coroutine`` on the store's loop (a follower); cancel the future to stop it."""
+        return asyncio.run_coroutine_threadsafe(coroutine, self._loop)
 
 
 def open_store(

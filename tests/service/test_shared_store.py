@@ -23,6 +23,7 @@ import cpgm
 from service.metrics import ServiceMetrics
 from service.shared_store import (
     AppendConflict,
+    Head,
     Record,
     SharedStore,
     StoreCorrupt,
@@ -187,12 +188,14 @@ def test_size_limits_apply_to_what_is_read(redis_server: RedisServer) -> None:
 
 def test_versions_records_and_latest(store: SharedStore) -> None:
     maps = [_map(10 + i) for i in range(5)]
-    assert store.latest("floor-1") is None
+    assert store.latest("floor-1") == 0
+    assert store.head("floor-1") is None
     assert store.records("floor-1") == []
     for version, occupancy in enumerate(maps, start=1):
         record = _record("floor-1", version, occupancy.map_id)
         store.append("floor-1", version, record, occupancy.map_id, grid_stored=version == 1)
-    assert store.latest("floor-1") == (5, maps[-1].map_id)
+    assert store.latest("floor-1") == 5
+    assert store.head("floor-1") == Head("floor-1", 5, maps[-1].map_id, 1)
     after = store.records("floor-1", after=2)
     assert [r.version for r in after] == [3, 4, 5]
     assert after[0] == Record("floor-1", 3, _record("floor-1", 3, maps[2].map_id))
@@ -211,7 +214,7 @@ def test_append_is_refused_unless_next(store: SharedStore, version: int, latest:
         store.append("n", version, b"{}", a.map_id, grid_stored=False)
     assert caught.value.latest == latest
     assert [r.version for r in store.records("n")] == [1, 2]
-    assert store.latest("n") == (2, b.map_id)
+    assert store.head("n") == Head("n", 2, b.map_id, 1)
 
 
 def test_names_are_checked_before_redis_is_asked(store: SharedStore) -> None:
@@ -299,7 +302,7 @@ def test_prefixes_keep_deployments_apart(redis_server: RedisServer) -> None:
         a.put_grid(occupancy.map_id, encode_grid(occupancy))
         a.append("shared-name", 1, b"{}", occupancy.map_id, grid_stored=True)
         assert b.get_grid(occupancy.map_id) is None
-        assert b.latest("shared-name") is None
+        assert b.latest("shared-name") == 0
         assert b.names() == []
 
 
@@ -385,7 +388,7 @@ def test_a_frozen_redis_is_noticed_within_the_bounds(own_redis: RedisServer) -> 
     settings = store_settings(own_redis.url, timeout_s=0.3, connect_timeout_s=0.3)
     with SharedStore(settings, max_cells=MAX_CELLS) as store:
         store.start(wait_s=5)
-        assert store.latest("x") is None
+        assert store.latest("x") == 0
         os.kill(own_redis.process.pid, signal.SIGSTOP)
         try:
             with pytest.raises(StoreUnavailable):
@@ -394,7 +397,7 @@ def test_a_frozen_redis_is_noticed_within_the_bounds(own_redis: RedisServer) -> 
         finally:
             os.kill(own_redis.process.pid, signal.SIGCONT)
         wait_until(lambda: store.available, 10, "the store to notice Redis answers again")
-        assert store.latest("x") is None
+        assert store.latest("x") == 0
 
 
 def test_acknowledged_appends_survive_sigkill(own_redis: RedisServer) -> None:
@@ -457,7 +460,7 @@ def test_password_and_acl_user(tmp_path: Path) -> None:
             with SharedStore(settings, max_cells=MAX_CELLS) as store:
                 store.start(wait_s=5)
                 assert store.available, store.status()
-                assert store.latest("a") is None
+                assert store.latest("a") == 0
         with SharedStore(store_settings(f"redis://{host}", password="wrong"), max_cells=1) as bad:
             bad.start(wait_s=1)
             status = bad.status()
@@ -527,7 +530,7 @@ def test_the_documented_acl_user_can_do_everything(tmp_path: Path) -> None:
             assert store.load_map(occupancy.map_id) is not None
             store.append("acl", 1, b"one", occupancy.map_id, grid_stored=True)
             store.append("acl", 2, b"two", occupancy.map_id, grid_stored=False)
-            assert store.latest("acl") == (2, occupancy.map_id)
+            assert store.head("acl") == Head("acl", 2, occupancy.map_id, 1)
             assert [r.data for r in store.records("acl")] == [b"one", b"two"]
             assert store.names() == ["acl"]
             assert store.locate(occupancy.map_id) == ("acl", 2)

@@ -11,6 +11,7 @@ Keys, all under ``CPGM_STORE_PREFIX`` (``cpgm:``)::
     name:<name>      hash    version (latest), map_id (its grid), snapshot (newest
                              version whose grid is stored)
     names            set     every name
+    grids:<name>     zset    the versions of the name whose grid is stored
     where:<map_id>   string  "<name> <version>": the version that map_id is
 
 A version is appended by one Lua script that checks "the latest is version - 1",
@@ -129,6 +130,7 @@ end
 redis.call('XADD', KEYS[2], ARGV[2] .. '-0', 'record', ARGV[3])
 if ARGV[5] == '1' then
   redis.call('HSET', KEYS[1], 'version', version, 'map_id', ARGV[4], 'snapshot', version)
+  redis.call('ZADD', KEYS[5], version, version)
 else
   redis.call('HSET', KEYS[1], 'version', version, 'map_id', ARGV[4])
 end
@@ -141,8 +143,24 @@ if snapshot > 0 and snapshot < floor then
 end
 if floor > 1 then
   redis.call('XTRIM', KEYS[2], 'MINID', floor .. '-0')
+  redis.call('ZREMRANGEBYSCORE', KEYS[5], '-inf', '(' .. floor)
 end
 return {1, version}
+"""
+
+# A snapshot of a version already appended: its grid is stored (before this runs).
+_SNAPSHOT = """
+local latest = tonumber(redis.call('HGET', KEYS[1], 'version') or '0')
+local version = tonumber(ARGV[1])
+if version > latest or version < 1 then
+  return 0
+end
+local snapshot = tonumber(redis.call('HGET', KEYS[1], 'snapshot') or '0')
+if version > snapshot then
+  redis.call('HSET', KEYS[1], 'snapshot', version)
+end
+redis.call('ZADD', KEYS[2], version, version)
+return 1
 """
 
 
@@ -312,6 +330,7 @@ class SharedStore:
         self._redis: aioredis.Redis | None = None
         self._follow_redis: aioredis.Redis | None = None
         self._append_script: Any = None
+        self._snapshot_script: Any = None
         self._monitor: asyncio.Task[None] | None = None
         self._closed = False
         self._asked = False
@@ -372,6 +391,7 @@ class SharedStore:
         follow_options["client_name"] = "cpgm-follow"
         self._follow_redis = aioredis.Redis.from_url(self._url, **follow_options)
         self._append_script = self._redis.register_script(_APPEND)
+        self._snapshot_script = self._redis.register_script(_SNAPSHOT)
         self._monitor = self._loop.create_task(self._watch())
 
     async def _close(self) -> None:
@@ -623,6 +643,7 @@ class SharedStore:
             self._key("log", name),
             self._key("names"),
             self._key("where", map_id),
+            self._key("grids", name),
         ]
         args: list[Any] = [
             name,
@@ -707,6 +728,31 @@ class SharedStore:
 
         return await self._op("locate", read)
 
+    async def aput_snapshot(self, name: str, version: int, map_id: str, blob: bytes) -> None:
+        """Store the grid of version ``version`` of ``name`` (already appended) as a snapshot."""
+        _check_name(name)
+        await self.aput_grid(map_id, blob)
+        keys = [self._key("name", name), self._key("grids", name)]
+        script = self._snapshot_script
+
+        async def mark(client: aioredis.Redis) -> None:
+            done = await script(keys=keys, args=[version], client=client)
+            if not int(done):
+                raise ValueError(f"version {version} of {name!r} is not appended")
+
+        await self._op("put_snapshot", mark)
+
+    async def astored(self, name: str) -> list[int]:
+        """The versions of ``name`` whose grid is stored, in order."""
+        _check_name(name)
+        key = self._key("grids", name)
+
+        async def read(client: aioredis.Redis) -> list[int]:
+            members: Any = await client.zrange(key, 0, -1)
+            return sorted(_parse_version(member, key) for member in members)
+
+        return await self._op("stored", read)
+
     async def afollow(self, positions: dict[str, int], block_ms: int | None = None) -> list[Record]:
         """Records after ``positions`` (name -> last version held), waiting up to ``block_ms``.
 
@@ -781,6 +827,12 @@ class SharedStore:
 
     def locate(self, map_id: str) -> tuple[str, int] | None:
         return self._call(self.alocate(map_id))
+
+    def put_snapshot(self, name: str, version: int, map_id: str, blob: bytes) -> None:
+        self._call(self.aput_snapshot(name, version, map_id, blob))
+
+    def stored(self, name: str) -> list[int]:
+        return self._call(self.astored(name))
 
     def follow(self, positions: dict[str, int], block_ms: int | None = None) -> list[Record]:
         block = self.settings.follow_block_ms if block_ms is None else block_ms

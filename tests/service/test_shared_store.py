@@ -541,3 +541,23 @@ def test_the_documented_acl_user_can_do_everything(tmp_path: Path) -> None:
             outside.start(wait_s=5)
             with pytest.raises(StoreUnavailable, match="refused the command"):
                 outside.latest("acl")
+
+
+def test_snapshots_are_known_and_trimmed_with_the_log(redis_server: RedisServer) -> None:
+    settings = store_settings(redis_server.url, log_keep=16)
+    occupancy = _map(80)
+    blob = encode_grid(occupancy)
+    with SharedStore(settings, max_cells=MAX_CELLS) as store:
+        store.start(wait_s=5)
+        store.append("s", 1, b"{}", occupancy.map_id, grid_stored=True)
+        for version in range(2, 41):
+            store.append("s", version, b"{}", occupancy.map_id, grid_stored=False)
+        store.put_snapshot("s", 30, occupancy.map_id, blob)
+        assert store.stored("s") == [1, 30]
+        assert store.head("s") == Head("s", 40, occupancy.map_id, 30)
+        with pytest.raises(ValueError, match="not appended"):
+            store.put_snapshot("s", 41, occupancy.map_id, blob)
+        # The next append trims the log to 26..41 (the 16 newest): snapshot 1 goes with it.
+        store.append("s", 41, b"{}", occupancy.map_id, grid_stored=False)
+        assert store.stored("s") == [30]
+        assert store.records("s", limit=100)[0].version == 26

@@ -806,7 +806,16 @@ class SharedStore:
         return self._call(self.aget_grid(map_id))
 
     def load_map(self, map_id: str) -> cpgm.OccupancyMap | None:
-        return self._call(self.aload_map(map_id))
+        """The map ``map_id`` from the store, verified, or ``None``; the check (decompressing,
+        hashing: CPU work) runs on the calling thread, not on the store's loop."""
+        blob = self.get_grid(map_id)
+        if blob is None:
+            return None
+        started = time.perf_counter()
+        occupancy = self.decode(blob, map_id)
+        if self.metrics is not None:
+            self.metrics.store_seconds.labels("decode_grid").observe(time.perf_counter() - started)
+        return occupancy
 
     def append(
         self, name: str, version: int, record: bytes, map_id: str, *, grid_stored: bool

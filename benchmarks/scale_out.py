@@ -5,7 +5,7 @@
     .venv/bin/python -m benchmarks.scale_out --quick      # a smoke run, not for claims
 
 Everything runs on this machine against real processes on loopback ports: a
-``redis-server`` (tests/support/redis.py: AOF on, ``appendfsync always``),
+``redis-server`` (AOF on, ``appendfsync always``),
 and for the replica figures real ``cpgm serve`` processes. Each figure has its
 baseline measured in the same run, interleaved round by round, and is reported
 as medians with their spread, so that a loaded machine shows as spread rather
@@ -23,28 +23,73 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
 import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import redis
+
 import cpgm
 from benchmarks import maps
 from benchmarks.common import Contender, fmt_ms, interleave, paired_ratio, stat
+from benchmarks.serving import free_port, wait_until
+from service.settings import StoreSettings
 from service.shared_store import SharedStore
 from service.store_codec import decode_grid, encode_grid
-from tests.support.redis import RedisServer, store_settings
 
 __all__ = ["main", "store_figures"]
 
 MAX_CELLS = 4096 * 4096
 
 
+class RedisServer:
+    """Debian's ``redis-server`` (scripts/ensure-redis) on a loopback port, AOF in ``directory``.
+
+    ``appendfsync always`` as deployed, unless ``extra`` says otherwise.
+    """
+
+    def __init__(self, directory: Path, extra: dict[str, str] | None = None) -> None:
+        directory.mkdir(parents=True, exist_ok=True)
+        self.port = free_port()
+        self.url = f"redis://127.0.0.1:{self.port}/0"
+        options = {"appendonly": "yes", "appendfsync": "always", "save": "", **(extra or {})}
+        args = ["redis-server", "--port", str(self.port), "--bind", "127.0.0.1"]
+        args += ["--dir", str(directory), "--logfile", str(directory / "redis.log")]
+        for name, value in options.items():
+            args += [f"--{name}", value]
+        self.args = args
+        self.process: subprocess.Popen[bytes] | None = None
+
+    def __enter__(self) -> RedisServer:
+        self.process = subprocess.Popen(self.args, stdin=subprocess.DEVNULL)
+        client = redis.Redis(port=self.port, socket_timeout=1)
+
+        def answers() -> bool:
+            try:
+                return bool(client.ping())
+            except redis.RedisError:
+                return False
+
+        try:
+            wait_until(answers, 30, f"redis-server on port {self.port}")
+        finally:
+            client.close()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.process is not None:
+            self.process.terminate()
+            self.process.wait(10)
+
+
 def _open(server: RedisServer, **overrides: Any) -> SharedStore:
-    store = SharedStore(
-        store_settings(server.url, timeout_s=10.0, **overrides), max_cells=MAX_CELLS
+    settings = StoreSettings(
+        url=server.url, prefix="bench:", timeout_s=10.0, health_interval_s=0.1, **overrides
     )
+    store = SharedStore(settings, max_cells=MAX_CELLS)
     store.start(wait_s=10)
     if not store.available:
         raise RuntimeError(f"redis at {server.url} does not answer: {store.status()}")

@@ -529,6 +529,11 @@ class SharedStore:
                 f"the shared store refused the command: {exc}", self.settings.retry_after_s
             ) from None
         except ResponseError as exc:
+            if _refused(exc):  # an ACL that lacks a command, met inside a script
+                self._count(op, "unavailable")
+                raise StoreUnavailable(
+                    f"the shared store refused the command: {exc}", self.settings.retry_after_s
+                ) from None
             self._count(op, "corrupt")
             raise StoreCorrupt(f"Redis refused {op}: {exc}", op) from None
         self._count(op, "ok")
@@ -891,6 +896,11 @@ def _text(value: bytes | str | Any) -> str:
     if isinstance(value, bytes):
         return value.decode("utf-8", errors="replace")
     return str(value)
+
+
+def _refused(exc: ResponseError) -> bool:
+    text = str(exc)
+    return text.startswith("NOPERM") or "can't run this command" in text
 
 
 def _describe(exc: BaseException) -> str:

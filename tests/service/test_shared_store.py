@@ -561,3 +561,18 @@ def test_snapshots_are_known_and_trimmed_with_the_log(redis_server: RedisServer)
         store.append("s", 41, b"{}", occupancy.map_id, grid_stored=False)
         assert store.stored("s") == [30]
         assert store.records("s", limit=100)[0].version == 26
+
+
+def test_a_user_without_a_command_is_refused_not_corrupt(tmp_path: Path) -> None:
+    """The documented ACL less ZADD: the append script meets it inside; a clear refusal."""
+    docs = (REPO / "docs" / "deploy.md").read_text()
+    line = next(text for text in docs.splitlines() if text.startswith("ACL SETUSER cpgm "))
+    occupancy = _map(71)
+    with RedisServer(tmp_path / "redis") as server:
+        with _raw(server) as raw:
+            raw.execute_command(*line.replace(">PASSWORD", ">pw").replace(" +zadd", "").split())
+        settings = store_settings(server.url, username="cpgm", password="pw", prefix="cpgm:")
+        with SharedStore(settings, max_cells=MAX_CELLS) as store:
+            store.start(wait_s=5)
+            with pytest.raises(StoreUnavailable, match="refused the command"):
+                store.append("acl", 1, b"one", occupancy.map_id, grid_stored=True)

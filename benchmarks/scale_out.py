@@ -36,9 +36,9 @@ import cpgm
 from benchmarks import maps
 from benchmarks.common import Contender, fmt_ms, interleave, paired_ratio, stat
 from benchmarks.serving import free_port, wait_until
+from cpgm import decode_grid, encode_grid
 from service.settings import StoreSettings
 from service.shared_store import SharedStore
-from service.store_codec import decode_grid, encode_grid
 
 __all__ = ["main", "store_figures"]
 

@@ -64,6 +64,25 @@ class ServiceMetrics:
             buckets=_MS_BUCKETS,
             registry=r,
         )
+        self.map_updates = Counter(
+            "cpgm_map_updates",
+            "Updates of named maps: applied, conflict (409), refused (bad input)",
+            ["outcome"],
+            registry=r,
+        )
+        self.map_update_seconds = Histogram(
+            "cpgm_map_update_seconds",
+            "Time an applied update took in the core (patches, map id, every CPGM's band)",
+            buckets=_MS_BUCKETS,
+            registry=r,
+        )
+        self.map_update_cells = Histogram(
+            "cpgm_map_update_changed_cells",
+            "Cells an applied update changed",
+            buckets=(0, 1, 10, 100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000),
+            registry=r,
+        )
+        self.named_maps = Gauge("cpgm_named_maps", "Named maps held", registry=r)
         # The shared store (CPGM_STORE_URL); all zero without one.
         self.store_available = Gauge(
             "cpgm_store_available", "1 while the shared store (Redis) answers", registry=r

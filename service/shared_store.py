@@ -86,7 +86,6 @@ import cpgm
 from cpgm.errors import InvalidInput
 from service.metrics import ServiceMetrics
 from service.settings import StoreSettings
-from service.store_codec import decode_grid, encoded_bound
 
 __all__ = [
     "AppendConflict",
@@ -97,6 +96,7 @@ __all__ = [
     "StoreError",
     "StoreStatus",
     "StoreUnavailable",
+    "grid_bound",
     "open_store",
 ]
 
@@ -317,7 +317,7 @@ class SharedStore:
         self._url = url
         self._options = options
         self._prefix = settings.prefix
-        self._grid_bound = encoded_bound(max_cells)
+        self._grid_bound = grid_bound(max_cells)
         self._available = False
         self._changed_at = time.monotonic()
         self._error: str | None = "not connected yet"
@@ -616,7 +616,7 @@ class SharedStore:
     def decode(self, blob: bytes, map_id: str) -> cpgm.OccupancyMap:
         """``blob`` as the map ``map_id``; :class:`StoreCorrupt` when it is not that map."""
         try:
-            return decode_grid(blob, max_cells=self.max_cells, map_id=map_id)
+            return cpgm.decode_grid(blob, max_cells=self.max_cells, map_id=map_id)
         except InvalidInput as exc:
             self._count("load_map", "corrupt")
             log.error(
@@ -873,6 +873,18 @@ def open_store(
     store = SharedStore(settings, max_cells=max_cells, metrics=metrics)
     store.start(wait_s=settings.connect_timeout_s + settings.timeout_s)
     return store
+
+
+def grid_bound(max_cells: int) -> int:
+    """Most bytes :func:`cpgm.encode_grid` writes for a map of at most ``max_cells`` cells.
+
+    The magic (13 bytes), the header (41) and zlib's worst case: incompressible
+    cells take 5 bytes more per 16 KiB block, and 6 more for the stream.
+
+    >>> grid_bound(16_384)
+    16454
+    """
+    return 13 + 41 + max_cells + 5 * (max_cells // 16_384 + 1) + 6
 
 
 def _check_name(name: str) -> None:

@@ -20,6 +20,7 @@ import pytest
 import redis
 
 import cpgm
+from cpgm import encode_grid
 from service.metrics import ServiceMetrics
 from service.shared_store import (
     AppendConflict,
@@ -28,10 +29,10 @@ from service.shared_store import (
     SharedStore,
     StoreCorrupt,
     StoreUnavailable,
+    grid_bound,
     open_store,
     redacted,
 )
-from service.store_codec import encode_grid
 from tests.paths import REPO
 from tests.support.net import wait_until
 from tests.support.redis import RedisServer, store_settings
@@ -118,6 +119,15 @@ def test_grid_round_trip(store: SharedStore) -> None:
     assert _metric(store, "cpgm_store_lookups_total", result="miss") == 1
 
 
+def test_the_read_bound_holds_for_incompressible_cells() -> None:
+    rng = np.random.default_rng(0)
+    cells = rng.choice(np.array([-1, 0, 1], dtype=np.int8), size=(300, 700))
+    assert len(encode_grid(cpgm.OccupancyMap(cells))) <= grid_bound(cells.size)
+    # Level 0 stores the cells: the worst case zlib writes.
+    stored = encode_grid(cpgm.OccupancyMap(cells), level=0)
+    assert len(encode_grid(cpgm.OccupancyMap(cells))) < len(stored) <= grid_bound(cells.size)
+
+
 def _corrupt(store: SharedStore, server: RedisServer, map_id: str, value: bytes) -> None:
     with _raw(server) as raw:
         raw.set(f"{store.settings.prefix}grid:{map_id}", value)
@@ -167,7 +177,11 @@ def test_a_value_of_another_type_is_refused(store: SharedStore, redis_server: Re
 
 
 def test_size_limits_apply_to_what_is_read(redis_server: RedisServer) -> None:
-    big = _map(6, (64, 64))
+    # Compressible (mostly free) so that its bytes are under the read bound of
+    # 1000 cells: the header's cell count is what refuses it.
+    cells = np.zeros((64, 64), np.int8)
+    cells[10:20, 5:50] = 1
+    big = cpgm.OccupancyMap(cells, 0.05)
     settings = store_settings(redis_server.url)
     with SharedStore(settings, max_cells=1000) as small:
         small.start(wait_s=5)
@@ -175,7 +189,7 @@ def test_size_limits_apply_to_what_is_read(redis_server: RedisServer) -> None:
         with SharedStore(settings, max_cells=MAX_CELLS) as large:
             large.start(wait_s=5)
             large.put_grid(big.map_id, encode_grid(big))
-        with pytest.raises(StoreCorrupt, match="more cells than CPGM_MAX_CELLS"):
+        with pytest.raises(StoreCorrupt, match="over the limit of 1000 cells"):
             small.load_map(big.map_id)
         # A value longer than any grid of 1000 cells is refused unread past the bound.
         _corrupt(small, redis_server, big.map_id, b"x" * 50_000)

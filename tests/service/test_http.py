@@ -445,6 +445,7 @@ def test_health_readiness_and_metrics(service: ServiceHandle) -> None:
         "kernels": True,
         "zenoh": True,
         "named_maps": {"durable": False, "data_dir": None, "names": 0, "unrecovered": []},
+        "stuck_worker": False,
     }
     metrics = service.client.get("/metrics")
     assert metrics.headers["content-type"].startswith("text/plain")
@@ -461,6 +462,7 @@ def test_readiness_without_zenoh(start_service: StartService) -> None:
         "kernels": True,
         "zenoh": None,
         "named_maps": {"durable": False, "data_dir": None, "names": 0, "unrecovered": []},
+        "stuck_worker": False,
     }
 
 

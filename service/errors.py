@@ -14,6 +14,8 @@ so it gets the same code, status and body everywhere. The tree::
         ├── PayloadTooLarge         over the byte or cell limit
         ├── Unauthorized            missing or wrong API key
         ├── Overloaded              queue full, or shutting down (Retry-After)
+        ├── StoreUnavailable        the shared store (Redis) is away: a write, or a
+        │                           catch-up, cannot be done now (Retry-After)
         ├── DeadlinePassed          the caller's own deadline passed before the work began
         ├── RouteNotFound           no such route (HTTP)
         ├── MethodNotAllowed        the route exists, not with this method (HTTP)
@@ -53,6 +55,7 @@ __all__ = [
     "RequestValidationError",
     "RouteNotFound",
     "ServiceError",
+    "StoreUnavailable",
     "Unauthorized",
     "UnsupportedMediaType",
     "describe",
@@ -103,6 +106,19 @@ class Overloaded(ServiceError):
     """Every worker is busy and the queue is full, or the service is shutting down."""
 
     retry_after_s = 1
+
+
+class StoreUnavailable(ServiceError):
+    """The shared store (``CPGM_STORE_URL``) did not answer in time, refused the command, or
+    is known to be away: what needs it (an upload, an update, a catch-up) is not done.
+
+    Nothing was published here; an update whose append Redis did apply but whose answer
+    was lost is applied by every replica when it catches up (the log has it).
+    """
+
+    def __init__(self, message: str, retry_after_s: int, **details: Any) -> None:
+        super().__init__(message, retry_after_s=retry_after_s, **details)
+        self.retry_after_s = retry_after_s
 
 
 class DeadlinePassed(ServiceError):
@@ -162,6 +178,7 @@ ERROR_TABLE: dict[type[Exception], tuple[str, int]] = {
     PayloadTooLarge: ("PAYLOAD_TOO_LARGE", 413),
     Unauthorized: ("UNAUTHORIZED", 401),
     Overloaded: ("OVERLOADED", 503),
+    StoreUnavailable: ("STORE_UNAVAILABLE", 503),
     RouteNotFound: ("NOT_FOUND", 404),
     MethodNotAllowed: ("METHOD_NOT_ALLOWED", 405),
     BadRequest: ("BAD_REQUEST", 400),
@@ -172,6 +189,8 @@ ERROR_TABLE: dict[type[Exception], tuple[str, int]] = {
 """Exception type -> (code, HTTP status). Looked up along the exception's MRO."""
 
 INTERNAL_ERROR = ("INTERNAL_ERROR", 500)
+_EXPECTED_503 = frozenset({"OVERLOADED", "STORE_UNAVAILABLE"})
+"""503s that are a state of the service or its store, not a bug: no traceback."""
 
 UNROUTED: frozenset[type[Exception]] = frozenset(
     {RouteNotFound, MethodNotAllowed, BadRequest, RequestTimeout}
@@ -205,7 +224,7 @@ class ErrorInfo:
     @property
     def internal(self) -> bool:
         """A failure of the service itself, not of the request (worth a traceback)."""
-        return self.status >= 500 and self.code != "OVERLOADED"
+        return self.status >= 500 and self.code not in _EXPECTED_503
 
     def body(self) -> ErrorBody:
         return {"error": {"code": self.code, "message": self.message, "details": self.details}}
@@ -233,8 +252,8 @@ def describe(exc: BaseException) -> ErrorInfo:
     else:
         message, details = "internal error", {"type": type(exc).__name__}
     if status == 503:
-        headers["Retry-After"] = str(Overloaded.retry_after_s)
-        details.setdefault("retry_after_s", Overloaded.retry_after_s)
+        retry_after_s = details.setdefault("retry_after_s", Overloaded.retry_after_s)
+        headers["Retry-After"] = str(retry_after_s)
     return ErrorInfo(code, status, message, _json_safe(details), headers)
 
 

@@ -38,8 +38,9 @@ tries Redis; the first answer marks it available again and tells the listeners
 
 The errors::
 
+    service.errors.StoreUnavailable   Redis did not answer in time, refused us, or is
+                                      known away (503 STORE_UNAVAILABLE, Retry-After)
     StoreError
-    ├── StoreUnavailable    Redis did not answer in time, refused us, or is known away
     ├── StoreCorrupt        a value read back is not what this service writes
     └── AppendConflict      append of a version that is not the latest + 1 (``latest``)
 
@@ -84,6 +85,7 @@ from redis.exceptions import (
 
 import cpgm
 from cpgm.errors import InvalidInput
+from service.errors import StoreUnavailable
 from service.metrics import ServiceMetrics
 from service.settings import StoreSettings
 
@@ -168,15 +170,7 @@ class StoreError(Exception):
     """Base class of the shared store's errors."""
 
 
-class StoreUnavailable(StoreError):
-    """Redis did not answer within the bounds, refused the command, or is known to be away."""
-
-    def __init__(self, message: str, retry_after_s: int) -> None:
-        super().__init__(message)
-        self.retry_after_s = retry_after_s
-
-
-class StoreCorrupt(StoreError):
+class StoreCorrupt(StoreError, ValueError):
     """A value read back from Redis is not one this service writes; it is never used."""
 
     def __init__(self, message: str, key: str) -> None:

@@ -22,6 +22,8 @@ the service's message. The tree::
     │   ├── UnsupportedMediaType    UNSUPPORTED_MEDIA_TYPE: a body type or encoding not taken
     │   ├── Unauthorized            UNAUTHORIZED: API key missing or wrong
     │   ├── Overloaded              OVERLOADED: queue full or shutting down (.retry_after_s)
+    │   │   └── StoreUnavailable    STORE_UNAVAILABLE: the service's shared store (Redis) is
+    │   │                           away; an upload or update was not done (.retry_after_s)
     │   ├── BadRequest              NOT_FOUND, METHOD_NOT_ALLOWED, BAD_REQUEST,
     │   │                           REQUEST_TIMEOUT (HTTP: wrong URL? too slow a send?)
     │   └── InternalError           INTERNAL_ERROR, and codes this client does not know
@@ -30,7 +32,8 @@ the service's message. The tree::
         ├── ProtocolError           an answer that is not the service's JSON
         └── DeadlineExceeded        the call's ``timeout_s`` passed first (also a TimeoutError)
 
-The client retries :class:`Overloaded` (after its ``Retry-After``) and
+The client retries :class:`Overloaded` and :class:`StoreUnavailable` (after their
+``Retry-After``) and
 :class:`Unreachable` on its own, and answers :class:`MapNotFound` by sending the
 map again when it knows it; what it raises is what is left after that.
 """
@@ -59,6 +62,7 @@ __all__ = [
     "ServiceError",
     "StartBlocked",
     "StartOutOfBounds",
+    "StoreUnavailable",
     "TransportError",
     "Unauthorized",
     "Unreachable",
@@ -186,6 +190,17 @@ class Overloaded(ServiceError):
         return float(value) if isinstance(value, int | float) and value >= 0 else None
 
 
+class StoreUnavailable(Overloaded):
+    """The service's shared store (Redis, ``CPGM_STORE_URL``) is away: an upload or update
+    was not done (plans on maps the replica holds still are). Retried like
+    :class:`Overloaded`, after its ``Retry-After``.
+
+    An update whose answer this was may still have been recorded (Redis applied it, its
+    answer was lost): retried with its ``base_version`` it answers :class:`VersionConflict`
+    whose ``latest_version`` is that update's.
+    """
+
+
 class BadRequest(ServiceError):
     """The HTTP server could not route or read the request: a wrong base URL, most likely."""
 
@@ -232,6 +247,7 @@ _BY_CODE: dict[str, tuple[type[ServiceError], int]] = {
     "UNSUPPORTED_MEDIA_TYPE": (UnsupportedMediaType, 415),
     "UNAUTHORIZED": (Unauthorized, 401),
     "OVERLOADED": (Overloaded, 503),
+    "STORE_UNAVAILABLE": (StoreUnavailable, 503),
     "NOT_FOUND": (BadRequest, 404),
     "METHOD_NOT_ALLOWED": (BadRequest, 405),
     "BAD_REQUEST": (BadRequest, 400),

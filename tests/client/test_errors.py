@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from cpgm_client import InternalError, Overloaded, PlanningError, ServiceError
+from cpgm_client import InternalError, Overloaded, PlanningError, ServiceError, StoreUnavailable
 from cpgm_client._errors import error_from_wire
 
 import cpgm
@@ -33,6 +33,14 @@ def test_overloaded_says_how_long_to_wait() -> None:
     exc = error_from_wire(info.body()["error"], info.status)
     assert isinstance(exc, Overloaded)
     assert exc.retry_after_s == float(info.headers["Retry-After"])
+
+
+def test_store_unavailable_is_retried_like_overloaded() -> None:
+    info = describe(service.errors.StoreUnavailable("Redis away", 3))
+    exc = error_from_wire(info.body()["error"], info.status)
+    assert isinstance(exc, StoreUnavailable)
+    assert isinstance(exc, Overloaded)
+    assert exc.retry_after_s == 3.0 == float(info.headers["Retry-After"])
 
 
 def test_unknown_codes_and_statuses() -> None:

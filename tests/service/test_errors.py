@@ -50,6 +50,7 @@ DOCUMENTED_TABLE = {
     "PAYLOAD_TOO_LARGE": 413,
     "UNAUTHORIZED": 401,
     "OVERLOADED": 503,
+    "STORE_UNAVAILABLE": 503,
 }
 """The contract's error table, typed in from docs/api.md (not read from the code)."""
 
@@ -104,6 +105,7 @@ def test_the_table_maps_every_code_to_its_http_status() -> None:
         (errors.PayloadTooLarge("big"), "PAYLOAD_TOO_LARGE"),
         (errors.Unauthorized("who"), "UNAUTHORIZED"),
         (errors.Overloaded("busy"), "OVERLOADED"),
+        (errors.StoreUnavailable("away", 2), "STORE_UNAVAILABLE"),
         (errors.RequestValidationError("not JSON"), "VALIDATION_ERROR"),
     ],
 )
@@ -166,6 +168,14 @@ def test_overloaded_says_when_to_retry() -> None:
     info = describe(errors.Overloaded("busy", workers=1, queued=0))
     assert info.headers == {"Retry-After": str(errors.Overloaded.retry_after_s)}
     assert info.details["retry_after_s"] == errors.Overloaded.retry_after_s
+
+
+def test_store_unavailable_says_its_own_retry_after_and_is_no_bug() -> None:
+    info = describe(errors.StoreUnavailable("Redis away", 7, store="unavailable"))
+    assert (info.code, info.status) == ("STORE_UNAVAILABLE", 503)
+    assert info.headers == {"Retry-After": "7"}
+    assert info.details == {"retry_after_s": 7, "store": "unavailable"}
+    assert not info.internal
 
 
 def test_schema_errors_list_where_and_why_without_echoing_the_input() -> None:

@@ -117,6 +117,17 @@ class ServiceMetrics:
             "Versions of the names held here that are in the log and not yet applied",
             registry=r,
         )
+        self.store_read_catch_ups = Counter(
+            "cpgm_store_read_catch_ups",
+            "Reads by name that found this replica behind the shared store and caught up first",
+            registry=r,
+        )
+        self.store_write_through = Counter(
+            "cpgm_store_write_through",
+            "Maps sent inline written to the shared store: written, skipped (store away)",
+            ["outcome"],
+            registry=r,
+        )
         self.ready = Gauge(
             "cpgm_ready", "1 once kernels are warm and queryables declared", registry=r
         )

@@ -37,11 +37,12 @@ import json
 import logging
 import threading
 import time
-from collections.abc import Sequence
-from typing import Protocol
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
 
+from service.errors import StoreUnavailable
 from service.metrics import ServiceMetrics
-from service.shared_store import Record, SharedStore, StoreUnavailable
+from service.shared_store import Record, SharedStore, StoreCorrupt
 
 __all__ = ["Follower", "HeldNames"]
 
@@ -67,19 +68,27 @@ class HeldNames(Protocol):
 
 
 class Follower:
-    """Keeps the names of ``names`` at the store's newest version (see the module doc)."""
+    """Keeps the names of ``names`` at the store's newest version (see the module doc).
+
+    ``on_applied`` is called (on a thread of the follower) after versions were applied,
+    to keep the named maps within their memory budget.
+    """
 
     def __init__(
         self,
         store: SharedStore,
         names: HeldNames,
         metrics: ServiceMetrics | None = None,
+        on_applied: Callable[[], None] | None = None,
     ) -> None:
         self.store = store
         self.names = names
         self.metrics = metrics
+        self.on_applied = on_applied
         self._lock = threading.Lock()
-        self._fresh: dict[str, threading.Event] = {}
+        self._stale: set[str] = set()
+        self._failed: dict[str, str] = {}
+        self._loading: dict[str, asyncio.Lock] = {}
         self._wake = asyncio.Event()
         self._preload = True
         self._ready = False
@@ -95,37 +104,81 @@ class Follower:
         return self._ready
 
     def stale(self) -> list[str]:
-        """Names that plans by name wait for now."""
+        """Names held here that the store may have newer versions of (being caught up)."""
         with self._lock:
-            return sorted(name for name, event in self._fresh.items() if not event.is_set())
+            return sorted(self._stale)
 
-    def wait_fresh(self, name: str, timeout_s: float) -> None:
-        """Return once ``name`` has caught up; :class:`StoreUnavailable` after ``timeout_s``.
+    def failed(self) -> dict[str, str]:
+        """Names whose newest version could not be applied here, and why."""
+        with self._lock:
+            return dict(self._failed)
 
-        Called on a worker before a plan by name.
+    def details(self) -> dict[str, Any]:
+        """What ``/readyz`` says of the follower."""
+        return {
+            "caught_up": self.ready,
+            "catching_up": self.stale(),
+            "unapplied": self.failed(),
+        }
+
+    def before_read(self, name: str) -> None:
+        """The read gate: return once ``name`` is held at the store's newest version.
+
+        Called on a worker before a read of ``name``'s latest version. Raises
+        :class:`StoreUnavailable` when the store has a newer version that could not be
+        applied within the bound. Nothing is asked while Redis is known to be away.
         """
-        with self._lock:
-            event = self._fresh.get(name)
-        if event is None or event.is_set():
+        if not self.store.available:
             return
-        if not event.wait(timeout_s):
+        try:
+            head = self.store.head(name)
+        except StoreUnavailable:
+            return  # just went away: what is held is the newest anyone can have
+        except StoreCorrupt as exc:
             raise StoreUnavailable(
-                f"map {name!r} is catching up with the shared store",
+                f"map {name!r} cannot be read from the shared store: {exc}",
+                self.store.settings.retry_after_s,
+            ) from None
+        if head is None or head.version <= self.names.held().get(name, 0):
+            return
+        if self.metrics is not None:
+            self.metrics.store_read_catch_ups.inc()
+        self.load(name)
+        held = self.names.held().get(name, 0)
+        if held < head.version:
+            reason = self.failed().get(name, "see the service's log")
+            raise StoreUnavailable(
+                f"map {name!r} could not catch up with the shared store (version "
+                f"{head.version}, {held} held here): {reason}",
                 self.store.settings.retry_after_s,
             )
 
+    def load(self, name: str) -> bool:
+        """Bring ``name`` to the store's newest version now (bounded); whether it is held.
+
+        Called on a worker; :class:`StoreUnavailable` when Redis is away or the name's
+        versions cannot be applied (the reason is in :meth:`failed` and the log).
+        """
+        bound = self.store.settings.connect_timeout_s + 4 * self.store.settings.timeout_s
+
+        async def load() -> bool:
+            try:
+                await self._catch_up_name(name)
+            except StoreUnavailable:
+                raise
+            except Exception as exc:
+                self._count_failure(name, exc)
+                raise StoreUnavailable(
+                    f"map {name!r} could not be read from the shared store: {exc}",
+                    self.store.settings.retry_after_s,
+                ) from None
+            return name in self.names.held()
+
+        return self.store.run(load(), bound)
+
     def _mark_stale(self, names: Sequence[str]) -> None:
         with self._lock:
-            for name in names:
-                event = self._fresh.get(name)
-                if event is None or event.is_set():
-                    self._fresh[name] = threading.Event()
-
-    def _mark_fresh(self, name: str) -> None:
-        with self._lock:
-            event = self._fresh.pop(name, None)
-        if event is not None:
-            event.set()
+            self._stale.update(names)
 
     def _store_changed(self, available: bool) -> None:
         # On the store's loop. Only a return makes names stale: while Redis is
@@ -138,15 +191,17 @@ class Follower:
     def start(self) -> None:
         self._task = self.store.submit(self._run())
 
+    def wait_ready(self, stop: threading.Event) -> bool:
+        """Wait for :attr:`ready` (or ``stop``); whether it is ready."""
+        while not self.ready:
+            if stop.wait(0.02):
+                return False
+        return True
+
     def close(self) -> None:
-        """Stop following and release every waiting plan (they answer with what is held)."""
+        """Stop following."""
         if self._task is not None:
             self._task.cancel()
-        with self._lock:
-            events = list(self._fresh.values())
-            self._fresh.clear()
-        for event in events:
-            event.set()
 
     async def _run(self) -> None:
         while True:
@@ -175,66 +230,58 @@ class Follower:
     async def _catch_up(self) -> None:
         """Bring every stale name (at start: every name in the store) to the newest version."""
         if self._preload:
-            wanted = sorted(set(await self.store.anames()) | set(self.names.held()))
-            self._mark_stale(wanted)
+            self._mark_stale(sorted(set(await self.store.anames()) | set(self.names.held())))
         behind = 0
-        failed = False
         for name in self.stale():
             try:
                 behind += await self._catch_up_name(name)
             except StoreUnavailable:
                 raise
             except Exception as exc:
-                failed = True
                 self._count_failure(name, exc)
-                continue
-            self._mark_fresh(name)
+            with self._lock:
+                self._stale.discard(name)
         if self.metrics is not None:
             self.metrics.store_log_behind.set(behind)
-        if failed:
-            await self._sleep()
-            return
         if self._preload:
-            log.info("store: caught up", extra={"versions_applied": behind})
+            log.info(
+                "store: caught up",
+                extra={"versions_applied": behind, "unapplied": sorted(self.failed())},
+            )
         self._preload = False
         self._ready = True
 
     async def _catch_up_name(self, name: str) -> int:
-        """Apply the records of ``name`` newer than the version held; how many versions that was."""
-        head = await self.store.ahead(name)
-        held = self.names.held().get(name, 0)
-        if head is None or head.version <= held:
-            return 0
-        # Incremental from the version held when the log still has what follows
-        # it; otherwise (a name not held, a log trimmed past it) from the newest
-        # version whose grid is stored.
-        after = held
-        records = await self.store.arecords(name, after, _CATCH_UP_COUNT) if held else []
-        if not records or records[0].version != held + 1:
-            after = max(head.snapshot - 1, 0)
-            records = await self.store.arecords(name, after, _CATCH_UP_COUNT)
-        while records:
-            after = await self._apply(name, records)
-            if after >= head.version:
-                break
-            records = await self.store.arecords(name, after, _CATCH_UP_COUNT)
-        return head.version - held
+        """Apply the records of ``name`` newer than the version held; how many versions that was.
 
-    def load(self, name: str) -> bool:
-        """Fetch ``name`` from the store now (a plan by a name not held); whether it is held.
-
-        Called on a worker; :class:`StoreUnavailable` when Redis is away.
+        One catch-up of a name at a time (the gate of many plans, the background).
         """
-        bound = self.store.settings.connect_timeout_s + 4 * self.store.settings.timeout_s
-
-        async def load() -> bool:
-            await self._catch_up_name(name)
-            return name in self.names.held()
-
-        return self.store.run(load(), bound)
+        lock = self._loading.setdefault(name, asyncio.Lock())
+        async with lock:
+            head = await self.store.ahead(name)
+            held = self.names.held().get(name, 0)
+            if head is None or head.version <= held:
+                self._applied(name)
+                return 0
+            # Incremental from the version held when the log still has what follows
+            # it; otherwise (a name not held, a log trimmed past it) from the newest
+            # version whose grid is stored.
+            after = held
+            records = await self.store.arecords(name, after, _CATCH_UP_COUNT) if held else []
+            if not records or records[0].version != held + 1:
+                after = max(head.snapshot - 1, 0)
+                records = await self.store.arecords(name, after, _CATCH_UP_COUNT)
+            while records:
+                after = await self._apply(name, records)
+                if after >= head.version:
+                    break
+                records = await self.store.arecords(name, after, _CATCH_UP_COUNT)
+            self._applied(name)
+            return head.version - held
 
     async def _follow_once(self) -> None:
-        positions = self.names.held()
+        failed = self.failed()
+        positions = {n: v for n, v in self.names.held().items() if n not in failed}
         if not positions:
             await self._sleep()
             return
@@ -248,12 +295,18 @@ class Follower:
             except StoreUnavailable:
                 raise
             except Exception as exc:
+                # Not followed any more (its records would come back at once); reads of
+                # it try again through the gate, and answer STORE_UNAVAILABLE meanwhile.
                 self._count_failure(name, exc)
-                # Plans by name wait (then answer STORE_UNAVAILABLE) rather than
-                # answer on a version the store has moved past.
-                self._mark_stale([name])
 
     async def _apply(self, name: str, records: Sequence[Record]) -> int:
+        for record in records:
+            said = _version_of(record.data)
+            if said != record.version:
+                raise StoreCorrupt(
+                    f"log entry {record.version} of {name!r} holds a record of version {said}",
+                    f"{self.store.settings.prefix}log:{name}",
+                )
         version = await asyncio.to_thread(
             self.names.apply_records, name, [record.data for record in records]
         )
@@ -263,20 +316,39 @@ class Follower:
                 stamped = _time_unix(record.data)
                 if stamped is not None:
                     self.metrics.store_log_lag_seconds.observe(max(0.0, now - stamped))
+        if self.on_applied is not None:
+            await asyncio.to_thread(self.on_applied)
         return version
 
+    def _applied(self, name: str) -> None:
+        with self._lock:
+            self._failed.pop(name, None)
+
     def _count_failure(self, name: str, exc: BaseException) -> None:
+        reason = f"{type(exc).__name__}: {str(exc)[:300]}"
+        with self._lock:
+            self._failed[name] = reason
         log.error(
             "store: could not apply a version from the shared store",
-            extra={"map_name": name, "error": str(exc)[:300], "kind": type(exc).__name__},
+            extra={"map_name": name, "error": reason},
         )
         if self.metrics is not None:
             self.metrics.store_requests.labels("apply", "corrupt").inc()
 
 
-def _time_unix(data: bytes) -> float | None:
+def _fields(data: bytes) -> dict[str, Any]:
     try:
-        value = json.loads(data).get("time_unix")
-    except (ValueError, AttributeError):
-        return None
+        value = json.loads(data)
+    except ValueError:
+        return {}
+    return value if isinstance(value, dict) else {}
+
+
+def _version_of(data: bytes) -> int | None:
+    value = _fields(data).get("version")
+    return value if isinstance(value, int) else None
+
+
+def _time_unix(data: bytes) -> float | None:
+    value = _fields(data).get("time_unix")
     return float(value) if isinstance(value, int | float) else None

@@ -30,7 +30,8 @@ class Versions:
         self.versions: dict[str, int] = {}
         self.applied: list[tuple[str, int]] = []
         self.lock = threading.Lock()
-        self.refuse: set[int] = set()
+        self.refuse: set[int | tuple[str, int]] = set()
+        """Versions (of any name, or ``(name, version)``) refused as not hashing right."""
 
     def held(self) -> dict[str, int]:
         with self.lock:
@@ -41,7 +42,7 @@ class Versions:
             for data in records:
                 record = json.loads(data)
                 version = record["version"]
-                if version in self.refuse:
+                if version in self.refuse or (name, version) in self.refuse:
                     raise ValueError(f"version {version} does not hash to its map_id")
                 held = self.versions.get(name, 0)
                 if version <= held:
@@ -111,10 +112,10 @@ def test_starts_with_every_name_then_follows(server: RedisServer) -> None:
         reader.close()
 
 
-def test_after_redis_returns_names_wait_until_caught_up(server: RedisServer) -> None:
+def test_after_redis_returns_reads_by_name_catch_up_first(server: RedisServer) -> None:
     writer, reader = _pair(server, follow_block_ms=100)
     versions = Versions()
-    follower = Follower(reader, versions)
+    follower = Follower(reader, versions, reader.metrics)
     try:
         _append(writer, "a", 1, grid_stored=True)
         follower.start()
@@ -122,19 +123,80 @@ def test_after_redis_returns_names_wait_until_caught_up(server: RedisServer) -> 
         versions.refuse.add(2)
         server.kill()
         wait_until(lambda: not reader.available, 10, "the reader to notice")
-        # Redis away: nothing is stale, plans by name go on at once.
-        follower.wait_fresh("a", 0.0)
+        # Redis away: reads by name go on at once with what is held.
+        started = time.monotonic()
+        follower.before_read("a")
+        assert time.monotonic() - started < reader.settings.timeout_s
         server.start()
         wait_until(lambda: writer.available and reader.available, 10, "Redis back")
         _append(writer, "a", 2)
-        # Version 2 cannot be applied here: "a" stays stale, plans by name wait, then 503.
-        wait_until(lambda: follower.stale() == ["a"], 10, "a stale name")
-        with pytest.raises(StoreUnavailable, match="catching up"):
-            follower.wait_fresh("a", 0.2)
+        # Version 2 cannot be applied here: reads of "a" answer STORE_UNAVAILABLE, saying
+        # why, rather than answer on version 1; the name is listed as unapplied.
+        wait_until(lambda: "a" in follower.failed(), 10, "the refusal")
+        with pytest.raises(StoreUnavailable, match="store: version 2 does not hash"):
+            follower.before_read("a")
+        assert "does not hash" in follower.details()["unapplied"]["a"]
         versions.refuse.clear()
-        wait_until(lambda: versions.held() == {"a": 2}, 10, "the retry")
-        wait_until(lambda: follower.stale() == [], 10, "fresh again")
-        follower.wait_fresh("a", 0.0)
+        follower.before_read("a")
+        assert versions.held() == {"a": 2}
+        assert follower.failed() == {}
+    finally:
+        follower.close()
+        writer.close()
+        reader.close()
+
+
+def test_the_gate_alone_brings_a_name_to_the_newest_version(server: RedisServer) -> None:
+    writer, reader = _pair(server)
+    versions = Versions()
+    follower = Follower(reader, versions, reader.metrics)  # never started: no background
+    try:
+        _append(writer, "a", 1, grid_stored=True)
+        follower.before_read("a")  # not held: loaded
+        assert versions.held() == {"a": 1}
+        for version in range(2, 5):
+            _append(writer, "a", version)
+        follower.before_read("a")
+        assert versions.held() == {"a": 4}
+        follower.before_read("a")  # up to date: one HGET, nothing applied
+        follower.before_read("unknown")  # nowhere: the reader answers MAP_NOT_FOUND itself
+        assert versions.applied == [("a", 1), ("a", 2), ("a", 3), ("a", 4)]
+        metrics = reader.metrics
+        assert metrics is not None
+        assert metrics.registry.get_sample_value("cpgm_store_read_catch_ups_total") == 2
+    finally:
+        follower.close()
+        writer.close()
+        reader.close()
+
+
+def test_a_name_that_cannot_be_applied_does_not_hold_readiness_back(
+    server: RedisServer,
+) -> None:
+    writer, reader = _pair(server, follow_block_ms=50)
+    versions = Versions()
+    versions.refuse.add(("bad", 1))
+    follower = Follower(reader, versions)
+    calls = 0
+    apply = versions.apply_records
+
+    def counted(name: str, records: Sequence[bytes]) -> int:
+        nonlocal calls
+        calls += 1
+        return apply(name, records)
+
+    versions.apply_records = counted  # type: ignore[method-assign]
+    try:
+        _append(writer, "bad", 1, grid_stored=True)
+        _append(writer, "good", 1, grid_stored=True)
+        follower.start()
+        wait_until(lambda: follower.ready, 10, "the first catch-up")
+        assert versions.held() == {"good": 1}
+        assert set(follower.failed()) == {"bad"}
+        # The follower does not try the refused name again and again on its own.
+        before = calls
+        time.sleep(0.5)
+        assert calls == before
     finally:
         follower.close()
         writer.close()

@@ -25,6 +25,7 @@ caller acknowledges anything. A crash leaves whole files or none.
 from __future__ import annotations
 
 import base64
+import itertools
 import json
 import logging
 import os
@@ -438,24 +439,38 @@ def replay(
     *,
     max_cells: int,
     stored: Iterable[int] | None = None,
+    upto: int | None = None,
 ) -> tuple[cpgm.OccupancyMap, int]:
-    """The latest map of ``name`` and its version: the newest stored grid, then every
-    later record applied in order, each checked by its ``map_id``."""
-    records = log.records(name)
-    if not records:
+    """The map of version ``upto`` of ``name`` (its latest by default) and that version: the
+    newest stored grid at or below it, then every later record applied in order, each
+    checked by its ``map_id``.
+
+    Records are found by their version, not their place, so a log that keeps only its
+    newest records (the shared store trims what precedes its newest stored grid) replays
+    as well as a whole one. ``stored``: the versions whose grid is stored, when the log
+    knows them (else every record is read to find them).
+    """
+    wanted = log.latest(name) if upto is None else upto
+    if wanted < 1:
         raise KeyError(name)
-    candidates = (
-        sorted(stored, reverse=True)
-        if stored is not None
-        else [r.version for r in reversed(records)]
-    )
+    everything: list[Record] | None = None
+    if stored is not None:
+        candidates = sorted((v for v in stored if v <= wanted), reverse=True)
+    else:
+        everything = [r for r in log.records(name) if r.version <= wanted]
+        candidates = [r.version for r in reversed(everything)]
     for version in candidates:
         blob = log.grid(name, version)
         if blob is None:
             continue
-        base = records[version - 1]
-        occupancy = cpgm.decode_grid(blob, max_cells=max_cells, map_id=base.map_id)
-        for record in records[version:]:
+        chain = everything if everything is not None else log.records(name, after=version - 1)
+        chain = [r for r in chain if version <= r.version <= wanted]
+        if not chain or chain[0].version != version:
+            continue  # its record is gone: the grid cannot be checked
+        occupancy = cpgm.decode_grid(blob, max_cells=max_cells, map_id=chain[0].map_id)
+        for previous, record in itertools.pairwise(chain):
+            if record.version != previous.version + 1:
+                raise ValueError(f"{name!r}: version {previous.version + 1} is missing")
             if record.kind == "upload":
                 raise ValueError(f"{name!r} version {record.version}: an upload without its grid")
             change = cpgm.apply_patches(
@@ -470,5 +485,7 @@ def replay(
                     f"{change.map.map_id}, not the recorded {record.map_id}"
                 )
             occupancy = change.map
-        return occupancy, len(records)
+        if chain[-1].version != wanted:
+            raise ValueError(f"{name!r}: version {chain[-1].version + 1} is missing")
+        return occupancy, wanted
     raise ValueError(f"{name!r}: no stored grid to replay its versions from")

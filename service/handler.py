@@ -9,6 +9,13 @@ for it with :func:`answers`. The handler authorises, validates, resolves the map
 (inline or by ``map_id``), finds or builds the CPGM through the store, plans,
 and returns a :class:`Reply`: the JSON answer, or the :class:`ErrorInfo` of
 the failure for the transport to encode.
+
+With a shared store (``CPGM_STORE_URL``) a ``map_id`` this replica does not hold
+is fetched from Redis (checked against its id) before ``MAP_NOT_FOUND``, and a map
+sent inline is written to Redis before the answer that gives its ``map_id``: on
+``POST /maps`` that write is the point (``STORE_UNAVAILABLE`` when Redis is away);
+on a plan it is done when Redis answers and skipped when not (the plan never
+waits for Redis).
 """
 
 from __future__ import annotations
@@ -17,9 +24,11 @@ import contextlib
 import dataclasses
 import gzip
 import hmac
+import logging
 import re
 import threading
 import time
+from collections import OrderedDict
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeAlias, TypeVar
@@ -37,6 +46,7 @@ from service.errors import (
     MapNotFound,
     PayloadTooLarge,
     RequestValidationError,
+    StoreUnavailable,
     Unauthorized,
     describe,
 )
@@ -47,6 +57,7 @@ from service.metrics import ServiceMetrics
 from service.named import NamedMaps
 from service.pool import WorkerPool
 from service.settings import Settings
+from service.shared_store import SharedStore, StoreCorrupt
 from service.store import MapStore
 from service.versions import MemoryLog
 
@@ -67,6 +78,9 @@ _IMAGE = pydantic.TypeAdapter(models.ImageRequest)
 _UPDATE = pydantic.TypeAdapter(models.UpdateRequest)
 _VALIDATE = pydantic.TypeAdapter(models.ValidateRequest)
 _NAME = re.compile(models.MAP_NAME_PATTERN)
+_STORED_IDS = 65_536
+"""map_ids remembered as written to (or read from) the shared store, not written again."""
+store_log = logging.getLogger("cpgm.store")
 JSON = "application/json"
 PNG = "image/png"
 
@@ -190,10 +204,15 @@ class PlanningService:
         metrics: ServiceMetrics,
         pool: WorkerPool | None = None,
         named: NamedMaps | None = None,
+        shared: SharedStore | None = None,
     ) -> None:
         self.settings = settings
         self.store = store
         self.metrics = metrics
+        self.shared = shared
+        """The shared store (Redis), when ``CPGM_STORE_URL`` is set."""
+        self._stored: OrderedDict[str, None] = OrderedDict()
+        self._stored_lock = threading.Lock()
         self.named = named or NamedMaps(
             MemoryLog(),
             max_cells=settings.max_cells,
@@ -410,6 +429,8 @@ class PlanningService:
     @answers(operations.MAPS)
     def _maps(self, call: Call, trace: Trace) -> models.MapsResponse:
         request, body = self._request(_MAPS, call)
+        if request.name is not None or request.map is not None or body.upload is not None:
+            self._check_store("an upload")  # before any work: it must be written there
         with self._resolved(request, body, trace) as (costmap, named):
             landmarks = None
             if request.planner is not None:
@@ -503,6 +524,7 @@ class PlanningService:
     def _map_update(self, call: Call, trace: Trace) -> models.UpdateResponse:
         name = _path_name(call.path.get("name", ""))
         request, _ = self._request(_UPDATE, call)
+        self._check_store("an update")
         try:
             patches = convert.patches_from_wire(
                 request.patches, self.settings.max_cells, self.settings.max_patches
@@ -518,6 +540,9 @@ class PlanningService:
             raise
         except (cpgm.InvalidInput, PayloadTooLarge, RequestValidationError, MapNotFound):
             self.metrics.map_updates.labels("refused").inc()
+            raise
+        except StoreUnavailable:
+            self.metrics.map_updates.labels("unavailable").inc()
             raise
         self.metrics.map_updates.labels("applied").inc()
         self.metrics.map_update_seconds.observe(update.update_ms / 1e3)
@@ -663,8 +688,102 @@ class PlanningService:
                     spec, self.settings.max_cells, body.image, body.movingai, body.cells
                 )
             )
+        if body.upload is not None or spec is not None:
+            self._write_through(occupancy, required=isinstance(request, models.MapsRequest))
         trace.map_id = occupancy.map_id
         return occupancy
+
+    # ------------------------------------------------------------ shared store
+    def _check_store(self, what: str) -> None:
+        """Refuse at once, before any work, what must be written to a store known away."""
+        shared = self.shared
+        if shared is not None and not shared.available:
+            status = shared.status()
+            raise StoreUnavailable(
+                f"{what} must be written to the shared store, which is unavailable "
+                f"({status.error}): retry after Retry-After; plans on maps held here go on",
+                shared.settings.retry_after_s,
+            )
+
+    def _known_stored(self, map_id: str) -> bool:
+        with self._stored_lock:
+            if map_id in self._stored:
+                self._stored.move_to_end(map_id)
+                return True
+            return False
+
+    def _mark_stored(self, map_id: str) -> None:
+        with self._stored_lock:
+            self._stored[map_id] = None
+            self._stored.move_to_end(map_id)
+            while len(self._stored) > _STORED_IDS:
+                self._stored.popitem(last=False)
+
+    def _write_through(self, occupancy: cpgm.OccupancyMap, *, required: bool) -> None:
+        """Write a map sent here to the shared store (once), so that every replica finds it by
+        its ``map_id``. ``required`` (an upload): :class:`StoreUnavailable` when it cannot
+        be; else (a plan) it is skipped then, and tried again the next time it is sent."""
+        shared = self.shared
+        if shared is None or self._known_stored(occupancy.map_id):
+            return
+        if not shared.available and not required:
+            self.metrics.store_write_through.labels("skipped").inc()
+            return
+        try:
+            shared.put_grid(occupancy.map_id, cpgm.encode_grid(occupancy))
+        except StoreUnavailable:
+            if required:
+                raise
+            self.metrics.store_write_through.labels("skipped").inc()
+            return
+        self.metrics.store_write_through.labels("written").inc()
+        self._mark_stored(occupancy.map_id)
+
+    def _fetch(self, map_id: str) -> cpgm.OccupancyMap | None:
+        """The map ``map_id`` from the shared store (its grid, or a named version rebuilt from
+        the log), checked against its id and now cached here; ``None`` when it is not there.
+
+        A store away, or a value there refused, is :class:`MapNotFound` that says so: the
+        client sends the map inline then, as it would to a replica without a store.
+        """
+        shared = self.shared
+        if shared is None:
+            return None
+        started = time.perf_counter()
+        try:
+            occupancy = shared.load_map(map_id)
+            if occupancy is None:
+                where = shared.locate(map_id)
+                if where is not None:
+                    occupancy = self.named.rebuild(*where)
+        except StoreUnavailable as exc:
+            raise MapNotFound(
+                f"map {map_id} is not held here, and the shared store is unavailable "
+                f"({exc.message}): send it inline",
+                map_id=map_id,
+                store="unavailable",
+            ) from None
+        except (StoreCorrupt, ValueError, KeyError, cpgm.InvalidInput) as exc:
+            store_log.error(
+                "store: a stored map was refused", extra={"map_id": map_id, "error": str(exc)}
+            )
+            raise MapNotFound(
+                f"map {map_id} is not held here, and its value in the shared store was "
+                f"refused ({exc}): send it inline (that stores it again)",
+                map_id=map_id,
+                store="refused",
+            ) from None
+        if occupancy is None:
+            return None
+        elapsed = time.perf_counter() - started
+        self.metrics.store_seconds.labels("fetch_map").observe(elapsed)
+        store_log.info(
+            "store: map fetched",
+            extra={"map_id": map_id, "cells": occupancy.cells.size, "ms": round(elapsed * 1e3, 3)},
+        )
+        self._mark_stored(map_id)
+        kept, _ = self.store.remember(occupancy)
+        return kept
 
     def _costmap(
         self,
@@ -765,7 +884,7 @@ class PlanningService:
         self.metrics.expanded.inc(metrics.expanded)
 
     def _cached_map(self, map_id: str) -> cpgm.OccupancyMap:
-        occupancy = self.store.map(map_id)
+        occupancy = self.store.map(map_id) or self._fetch(map_id)
         if occupancy is None:
             raise MapNotFound(
                 f"map {map_id} is not known here (never sent, or evicted): send it inline",

@@ -1,7 +1,10 @@
 """The state of a running service: store, worker pool, planning service, transports.
 
 Created when the service starts and closed when it stops; the HTTP app's
-lifespan owns one.
+lifespan owns one. With ``CPGM_STORE_URL`` it also owns the shared store (Redis)
+and the follower that keeps this replica's named maps at the store's newest
+versions; named maps are then kept in Redis (``CPGM_DATA_DIR`` is not used for
+them), and the replica is ready once the follower's first catch-up is done.
 """
 
 from __future__ import annotations
@@ -17,14 +20,17 @@ from service.handler import PlanningService
 from service.metrics import ServiceMetrics
 from service.named import NamedMaps
 from service.pool import WorkerPool
+from service.redis_log import RedisLog
+from service.replication import Follower
 from service.settings import Settings
+from service.shared_store import SharedStore
 from service.store import MapStore
 from service.transport import OPTIONAL, Transport, build_transports
 from service.versions import FileLog, MemoryLog, VersionLog
 
 __all__ = ["ServiceRuntime"]
 
-log = logging.getLogger("cpgm.service")
+logger = logging.getLogger("cpgm.service")
 
 
 class ServiceRuntime:
@@ -38,7 +44,20 @@ class ServiceRuntime:
         self.pool.on_change = self.metrics.pool_admitted.set
         self.bodies = BodyBudget(settings.max_inflight_body_bytes)
         self.bodies.on_change = self.metrics.inflight_body_bytes.set
-        log: VersionLog = MemoryLog() if settings.data_dir is None else FileLog(settings.data_dir)
+        self.shared = (
+            None
+            if settings.store.url is None
+            else SharedStore(settings.store, max_cells=settings.max_cells, metrics=self.metrics)
+        )
+        log: VersionLog
+        if self.shared is not None:
+            log = RedisLog(self.shared)
+            if settings.data_dir is not None:
+                logger.warning(
+                    "CPGM_DATA_DIR is not used for named maps: CPGM_STORE_URL keeps them in Redis"
+                )
+        else:
+            log = MemoryLog() if settings.data_dir is None else FileLog(settings.data_dir)
         self.named = NamedMaps(
             log,
             max_cells=settings.max_cells,
@@ -47,8 +66,15 @@ class ServiceRuntime:
         )
         self.unrecovered: list[str] = []
         self.service = PlanningService(
-            settings, self.store, self.metrics, self.pool, named=self.named
+            settings, self.store, self.metrics, self.pool, named=self.named, shared=self.shared
         )
+        self.follower = (
+            None
+            if self.shared is None
+            else Follower(self.shared, self.named, self.metrics, self.service.named_changed)
+        )
+        if self.follower is not None:
+            self.named.before_read = self.follower.before_read
         self.admission = Admission(self.service, self.pool)
         self.transports: list[Transport] = build_transports(settings, self.admission)
         self.kernels_warm = False
@@ -74,22 +100,38 @@ class ServiceRuntime:
 
     @property
     def ready(self) -> bool:
-        """Kernels compiled, every transport serving, and no worker stuck."""
+        """Kernels compiled, named maps caught up with the shared store (when there is one),
+        every transport serving, and no worker stuck."""
         serving = self.kernels_warm and all(transport.serving for transport in self.transports)
-        return serving and not self.stuck
+        caught_up = self.follower is None or self.follower.ready
+        return serving and caught_up and not self.stuck
 
     def open(self) -> None:
-        """Open every transport; raises at once if one cannot (port taken, bad config)."""
+        """Open every transport and the shared store's client; raises at once if one cannot
+        (port taken, bad config). Redis need not answer yet: the store keeps trying."""
         for transport in self.transports:
             transport.open()
+        if self.shared is not None:
+            self.shared.start()
 
     def named_maps(self) -> dict[str, object]:
         """What ``/readyz`` says of the named maps: where they are kept, how many there are."""
+        data_dir = self.settings.data_dir if self.shared is None else None
         return {
             "durable": self.named.log.durable,
-            "data_dir": None if self.settings.data_dir is None else str(self.settings.data_dir),
+            "data_dir": None if data_dir is None else str(data_dir),
             "names": len(self.named.names()),
             "unrecovered": list(self.unrecovered),
+        }
+
+    def store_details(self) -> dict[str, object] | None:
+        """What ``/readyz`` says of the shared store; ``None`` without one."""
+        if self.shared is None or self.follower is None:
+            return None
+        return {
+            "url": self.shared.url,
+            **self.shared.status().details(),
+            **self.follower.details(),
         }
 
     def warm_up(self) -> None:
@@ -97,11 +139,18 @@ class ServiceRuntime:
         Blocking."""
         cpgm.warmup()
         json_lists.warm_up()
-        # Every acknowledged version is back before the service says it is ready.
-        self.unrecovered = self.named.recover()
+        # Every acknowledged version is back before the service says it is ready: from
+        # the shared store (the follower's first catch-up), else from CPGM_DATA_DIR.
+        if self.follower is not None:
+            self.follower.start()
+            if not self.follower.wait_ready(self._closed):
+                return
+            self.unrecovered = sorted(self.follower.failed())
+        else:
+            self.unrecovered = self.named.recover()
         self.service.named_changed()
         if self.named.log.durable:
-            log.info("named maps recovered", extra={"names": len(self.named.names()),
+            logger.info("named maps recovered", extra={"names": len(self.named.names()),
                                                     "unrecovered": self.unrecovered})  # fmt: skip
         # Move everything alive after start-up (FastAPI, pydantic, zenoh, numba)
         # out of the collector's reach: otherwise each full collection walks it
@@ -114,13 +163,17 @@ class ServiceRuntime:
                 transport.start()
         if self.ready:
             self.metrics.ready.set(1)
-            log.info("ready", extra={"transports": [t.name for t in self.transports]})
+            logger.info("ready", extra={"transports": [t.name for t in self.transports]})
 
     def close(self) -> None:
         """Stop: cancel running searches, close the transports, drop queued work."""
         self._closed.set()
         self.metrics.ready.set(0)
         self.service.shutdown()
+        if self.follower is not None:
+            self.follower.close()
         for transport in reversed(self.transports):
             transport.close()
         self.pool.shutdown()
+        if self.shared is not None:
+            self.shared.close()

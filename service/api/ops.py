@@ -21,12 +21,40 @@ class Health(BaseModel):
 
 class NamedMapsReadiness(BaseModel):
     durable: bool
-    """Versions are fsynced to ``data_dir`` before they are acknowledged; false: memory only,
-    lost on restart."""
+    """Versions are fsynced to ``data_dir`` (or kept by a Redis that fsyncs every write,
+    ``store``) before they are acknowledged; false: memory only, lost on restart (or a
+    Redis that may lose its last writes)."""
     data_dir: str | None
     names: int
     unrecovered: list[str]
     """Names whose versions could not be replayed at start (see the log)."""
+
+
+class StoreReadiness(BaseModel):
+    """The shared store (``CPGM_STORE_URL``): whether Redis answers, how durable it is, and
+    whether this replica's named maps are at its newest versions."""
+
+    url: str
+    """The store's URL, without its password."""
+    available: bool
+    """Redis answers. While it does not, the replica stays ready: plans on maps it holds
+    (and inline) go on, uploads and updates answer ``STORE_UNAVAILABLE``."""
+    since_s: float
+    """Seconds since ``available`` last changed."""
+    error: str | None = None
+    """Why Redis is unavailable (the last failure)."""
+    durable: bool
+    """Redis said ``appendonly yes`` and ``appendfsync always``: an acknowledged version is
+    on its disk before the answer."""
+    durability: str
+    """What Redis said of its append-only file, or why it is not known."""
+    caught_up: bool
+    """The first catch-up after start is done: the replica is not ready before."""
+    catching_up: list[str]
+    """Names being brought to the store's newest version (after Redis came back)."""
+    unapplied: dict[str, str]
+    """Names whose newest version could not be applied here, and why: reads of them
+    answer ``STORE_UNAVAILABLE`` until it can."""
 
 
 _TRANSPORT_FIELDS: dict[str, Any] = {kind.name: (bool | None, ...) for kind in OPTIONAL}
@@ -35,10 +63,12 @@ Readiness = create_model(
     status=(str, ...),
     kernels=(bool, ...),
     named_maps=(NamedMapsReadiness, ...),
+    store=(StoreReadiness | None, ...),
     **_TRANSPORT_FIELDS,
     stuck_worker=(bool, ...),
 )
-"""``status``, ``kernels``, the named maps' keeping, whether each optional transport
+"""``status``, ``kernels``, the named maps' keeping, the shared store (``null``: none),
+whether each optional transport
 serves (``null``: off), and whether a worker has been busy with one request past
 ``CPGM_STUCK_WORKER_S``."""
 
@@ -62,10 +92,12 @@ def _count(runtime: ServiceRuntime, route: str, code: str) -> None:
 )
 async def readyz(runtime: Runtime) -> JSONResponse:
     ready, stuck = runtime.ready, runtime.stuck
+    store = runtime.store_details()
     body = Readiness(
         status="ready" if ready else ("stuck" if stuck else "starting"),
         kernels=runtime.kernels_warm,
         named_maps=NamedMapsReadiness.model_validate(runtime.named_maps()),
+        store=None if store is None else StoreReadiness.model_validate(store),
         **runtime.readiness(),
         stuck_worker=stuck,
     )

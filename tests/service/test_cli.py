@@ -709,6 +709,7 @@ def test_readyz_is_503_until_a_cold_start_has_compiled_the_kernels(tmp_path: Pat
             "kernels": True,
             "zenoh": True,
             "named_maps": {"durable": False, "data_dir": None, "names": 0, "unrecovered": []},
+            "store": None,
             "stuck_worker": False,
         }
         assert any(cache.rglob("*.nbi")), "the kernels were not compiled into the empty cache"

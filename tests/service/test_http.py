@@ -445,6 +445,7 @@ def test_health_readiness_and_metrics(service: ServiceHandle) -> None:
         "kernels": True,
         "zenoh": True,
         "named_maps": {"durable": False, "data_dir": None, "names": 0, "unrecovered": []},
+        "store": None,
         "stuck_worker": False,
     }
     metrics = service.client.get("/metrics")
@@ -462,6 +463,7 @@ def test_readiness_without_zenoh(start_service: StartService) -> None:
         "kernels": True,
         "zenoh": None,
         "named_maps": {"durable": False, "data_dir": None, "names": 0, "unrecovered": []},
+        "store": None,
         "stuck_worker": False,
     }
 

@@ -87,6 +87,7 @@ def test_readyz_is_503_while_warming_up_and_200_after(monkeypatch: pytest.Monkey
                 "kernels": False,
                 "zenoh": False,
                 "named_maps": {"durable": False, "data_dir": None, "names": 0, "unrecovered": []},
+                "store": None,
                 "stuck_worker": False,
             }
             assert client.get("/healthz").status_code == 200
@@ -100,6 +101,7 @@ def test_readyz_is_503_while_warming_up_and_200_after(monkeypatch: pytest.Monkey
                 "kernels": True,
                 "zenoh": True,
                 "named_maps": {"durable": False, "data_dir": None, "names": 0, "unrecovered": []},
+                "store": None,
                 "stuck_worker": False,
             }
             wait_for_queryable(session, "cpgm/plan")

@@ -17,30 +17,45 @@ than as a wrong ratio.
       the check alone on bytes already in memory;
     - one append of a version (the Lua script) with ``appendfsync always``
       against the same on a server with ``everysec``: what the durability costs.
+
+``replicas`` (three ``cpgm serve``, one worker each, sharing the redis-server):
+    - propagation: an update acknowledged by replica 3, then a plan by name on
+      replica 1 (which must use it), the time from the acknowledgment to that
+      plan's answer, p50 and p99, against the same plan on replica 3 itself
+      (no propagation), interleaved update by update;
+    - resident memory of each replica (``/proc``) after the runs;
+    - plans/s by ``map_id`` over HTTP from 6 client threads on 1 replica, and
+      spread over 3, interleaved round by round. On 2 cores, 3 replicas cannot
+      be 3 times one: the figure says what a shared store costs, not how far a
+      fleet scales.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import subprocess
 import sys
 import tempfile
+import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
+import httpx
 import redis
 
 import cpgm
 from benchmarks import maps
-from benchmarks.common import Contender, fmt_ms, interleave, paired_ratio, stat
-from benchmarks.serving import free_port, wait_until
+from benchmarks.common import Contender, fmt_ms, interleave, paired_ratio, percentile, stat
+from benchmarks.serving import ServeProcess, free_port, wait_until
 from cpgm import decode_grid, encode_grid
 from service.settings import StoreSettings
 from service.shared_store import SharedStore
 
-__all__ = ["main", "store_figures"]
+__all__ = ["main", "replica_figures", "store_figures"]
 
 MAX_CELLS = 4096 * 4096
 
@@ -164,12 +179,163 @@ def store_figures(workdir: Path, quick: bool) -> dict[str, Any]:
     return out
 
 
+def _replicas(server: RedisServer, workdir: Path, count: int) -> list[ServeProcess]:
+    env = {
+        "CPGM_STORE_URL": server.url,
+        "CPGM_STORE_PREFIX": "bench-replicas:",
+        "CPGM_STORE_HEALTH_INTERVAL_S": "0.2",
+        "CPGM_ZENOH_ENABLED": "false",
+        "CPGM_LOG_LEVEL": "WARNING",
+    }
+    workdir.mkdir(parents=True, exist_ok=True)
+    started = [ServeProcess(workdir, env=env, workers=1) for _ in range(count)]
+    try:
+        for replica in started:
+            replica.wait_ready()
+    except BaseException:
+        for replica in started:
+            replica.stop()
+        raise
+    return started
+
+
+def _post(replica: ServeProcess, path: str, body: dict[str, Any]) -> dict[str, Any]:
+    response = replica.http.post(path, json=body)
+    answer: dict[str, Any] = response.json()
+    if response.status_code != 200:
+        raise RuntimeError(f"{path} on {replica.url}: {response.status_code} {answer}")
+    return answer
+
+
+def _rss_mib(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    raise RuntimeError(f"no VmRSS for process {pid}")
+
+
+def replica_figures(workdir: Path, quick: bool) -> dict[str, Any]:
+    """Propagation of updates between replicas, RSS per replica, plans/s on 1 and 3."""
+    out: dict[str, Any] = {}
+    with RedisServer(workdir / "redis") as server:
+        replicas = _replicas(server, workdir, 3)
+        try:
+            out["propagation"] = _propagation(replicas, 20 if quick else 200)
+            out["plans_per_s"] = _throughput(replicas, quick)
+            out["rss_mib"] = [round(_rss_mib(r.process.pid), 1) for r in replicas]
+        finally:
+            for replica in replicas:
+                replica.stop()
+    return out
+
+
+def _propagation(replicas: list[ServeProcess], updates: int) -> dict[str, Any]:
+    r1, _, r3 = replicas
+    size = 64
+    grid = [[0] * size for _ in range(size)]
+    robot = {"radius": 0.05}
+    _post(r1, "/maps", {"map": {"grid": grid, "resolution": 0.05}, "robot": robot, "name": "bench"})
+    by_name = {"map_name": "bench", "robot": robot, "start": {"cell": [1, 1]}}
+    by_name["goal"] = {"cell": [size - 2, size - 2]}
+    step = itertools.count()
+
+    def seen_on(reader: ServeProcess) -> Callable[[], float]:
+        def run() -> float:
+            index = next(step)
+            x, value = index % (size - 4) + 2, 100 * ((index // (size - 4) + 1) % 2)
+            patch = {"x": x, "y": size // 2, "width": 1, "height": 1, "data": [value]}
+            version = _post(r3, "/maps/bench/updates", {"patches": [patch]})["version"]
+            acknowledged = time.perf_counter()
+            while True:
+                plan = _post(reader, "/plan", by_name)
+                if plan["map_version"] >= version:
+                    return time.perf_counter() - acknowledged
+
+        return run
+
+    elsewhere, same = seen_on(r1), seen_on(r3)
+    for fn in (elsewhere, same, elsewhere, same):
+        fn()  # warm-up: CPGMs built on both
+    seconds: dict[str, list[float]] = {"replica_1": [], "replica_3": []}
+    for index in range(updates):
+        order = [("replica_1", elsewhere), ("replica_3", same)]
+        for key, fn in order if index % 2 == 0 else reversed(order):
+            seconds[key].append(fn())
+    return {
+        "updates": updates,
+        "seen_on_replica_1_ms": _percentiles(seconds["replica_1"]),
+        "seen_on_replica_3_ms": _percentiles(seconds["replica_3"]),
+        "replica_1_over_replica_3": _ratio(seconds["replica_1"], seconds["replica_3"]),
+    }
+
+
+def _percentiles(seconds: list[float]) -> dict[str, float]:
+    return {
+        "p50": round(percentile(seconds, 50) * 1e3, 2),
+        "p99": round(percentile(seconds, 99) * 1e3, 2),
+    }
+
+
+def _throughput(replicas: list[ServeProcess], quick: bool) -> dict[str, Any]:
+    size = 128 if quick else 256
+    grid, start, goal = maps.make_grid("rects20", size)
+    robot = {"radius": 0.1}
+    stored = _post(
+        replicas[0],
+        "/maps",
+        {"map": {"grid": grid.tolist(), "resolution": maps.RESOLUTION_M}, "robot": robot},
+    )
+    body = {"map_id": stored["map_id"], "robot": robot}
+    body |= {"start": {"cell": list(start)}, "goal": {"cell": list(goal)}}
+    for replica in replicas:
+        _post(replica, "/plan", body)  # fetched from the store, its CPGM built
+    plans, threads = (24 if quick else 120), 6
+    # httpx clients are thread-safe: one per replica, its connections pooled.
+    clients = {r.url: httpx.Client(base_url=r.url, timeout=60) for r in replicas}
+
+    def one(urls: list[str], index: int) -> None:
+        url = urls[index % len(urls)]
+        response = clients[url].post("/plan", json=body)
+        if response.status_code != 200:
+            raise RuntimeError(f"plan on {url}: {response.status_code} {response.text[:300]}")
+
+    def rate(urls: list[str]) -> Callable[[], None]:
+        def run() -> None:
+            with ThreadPoolExecutor(threads) as pool:
+                list(pool.map(lambda i: one(urls, i), range(plans)))
+
+        return run
+
+    try:
+        times = interleave(
+            [
+                Contender("one", rate([replicas[0].url])),
+                Contender("three", rate([r.url for r in replicas])),
+            ],
+            3 if quick else 7,
+            1,
+        )
+    finally:
+        for client in clients.values():
+            client.close()
+    per_s = {key: [plans / t for t in values] for key, values in times.items()}
+    return {
+        "map": f"rects20 {size} x {size}, by map_id, {threads} client threads, {plans} per round",
+        "one_replica": round(stat(per_s["one"]).median, 1),
+        "three_replicas": round(stat(per_s["three"]).median, 1),
+        "three_over_one": _ratio(times["one"], times["three"]),
+    }
+
+
 def _ratio(numerator: list[float], denominator: list[float]) -> str:
     ratio = paired_ratio(numerator, denominator)
     return f"{ratio.median:.2f}x [{ratio.q1:.2f}..{ratio.q3:.2f}]"
 
 
-SECTIONS: dict[str, Callable[[Path, bool], dict[str, Any]]] = {"store": store_figures}
+SECTIONS: dict[str, Callable[[Path, bool], dict[str, Any]]] = {
+    "store": store_figures,
+    "replicas": replica_figures,
+}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -12,14 +12,15 @@ the failure for the transport to encode.
 
 With a shared store (``CPGM_STORE_URL``) a ``map_id`` this replica does not hold
 is fetched from Redis (checked against its id) before ``MAP_NOT_FOUND``, and a map
-sent inline is written to Redis before the answer that gives its ``map_id``: on
-``POST /maps`` that write is the point (``STORE_UNAVAILABLE`` when Redis is away);
-on a plan it is done when Redis answers and skipped when not (the plan never
-waits for Redis).
+sent inline is written to Redis: on ``POST /maps`` before the answer that gives its
+``map_id`` (``STORE_UNAVAILABLE`` when Redis is away); on a plan in the background
+when Redis answers, skipped when not (the plan never waits for Redis).
 """
 
 from __future__ import annotations
 
+import asyncio
+import concurrent.futures
 import contextlib
 import dataclasses
 import gzip
@@ -80,6 +81,8 @@ _VALIDATE = pydantic.TypeAdapter(models.ValidateRequest)
 _NAME = re.compile(models.MAP_NAME_PATTERN)
 _STORED_IDS = 65_536
 """map_ids remembered as written to (or read from) the shared store, not written again."""
+_PENDING_WRITES = 8
+"""Writes of maps sent inline in plans under way at once; more are skipped (sent again later)."""
 store_log = logging.getLogger("cpgm.store")
 JSON = "application/json"
 PNG = "image/png"
@@ -213,6 +216,7 @@ class PlanningService:
         """The shared store (Redis), when ``CPGM_STORE_URL`` is set."""
         self._stored: OrderedDict[str, None] = OrderedDict()
         self._stored_lock = threading.Lock()
+        self._pending: set[str] = set()
         self.named = named or NamedMaps(
             MemoryLog(),
             max_cells=settings.max_cells,
@@ -721,23 +725,44 @@ class PlanningService:
 
     def _write_through(self, occupancy: cpgm.OccupancyMap, *, required: bool) -> None:
         """Write a map sent here to the shared store (once), so that every replica finds it by
-        its ``map_id``. ``required`` (an upload): :class:`StoreUnavailable` when it cannot
-        be; else (a plan) it is skipped then, and tried again the next time it is sent."""
+        its ``map_id``. ``required`` (an upload): written before the answer,
+        :class:`StoreUnavailable` when it cannot be. Else (a plan) written in the background
+        when Redis answers, at most :data:`_PENDING_WRITES` at once; skipped otherwise, and
+        tried again the next time the map is sent."""
         shared = self.shared
         if shared is None or self._known_stored(occupancy.map_id):
             return
-        if not shared.available and not required:
-            self.metrics.store_write_through.labels("skipped").inc()
+        if not required:
+            self._write_behind(shared, occupancy)
             return
-        try:
-            shared.put_grid(occupancy.map_id, cpgm.encode_grid(occupancy))
-        except StoreUnavailable:
-            if required:
-                raise
-            self.metrics.store_write_through.labels("skipped").inc()
-            return
+        shared.put_grid(occupancy.map_id, cpgm.encode_grid(occupancy))
         self.metrics.store_write_through.labels("written").inc()
         self._mark_stored(occupancy.map_id)
+
+    def _write_behind(self, shared: SharedStore, occupancy: cpgm.OccupancyMap) -> None:
+        map_id = occupancy.map_id
+        with self._stored_lock:
+            skip = not shared.available or len(self._pending) >= _PENDING_WRITES
+            skip = skip or map_id in self._pending
+            if not skip:
+                self._pending.add(map_id)
+        if skip:
+            self.metrics.store_write_through.labels("skipped").inc()
+            return
+
+        async def write() -> None:
+            blob = await asyncio.to_thread(cpgm.encode_grid, occupancy)
+            await shared.aput_grid(map_id, blob)
+
+        def done(future: concurrent.futures.Future[None]) -> None:
+            with self._stored_lock:
+                self._pending.discard(map_id)
+            failed = future.cancelled() or future.exception() is not None
+            self.metrics.store_write_through.labels("skipped" if failed else "written").inc()
+            if not failed:
+                self._mark_stored(map_id)
+
+        shared.submit(write()).add_done_callback(done)
 
     def _fetch(self, map_id: str) -> cpgm.OccupancyMap | None:
         """The map ``map_id`` from the shared store (its grid, or a named version rebuilt from

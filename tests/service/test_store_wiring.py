@@ -92,9 +92,14 @@ def test_a_map_uploaded_to_one_replica_is_planned_by_map_id_on_the_other(
         assert other.metric("cpgm_store_lookups_total", result="hit") == 1
         assert other.metric("cpgm_store_write_through_total", outcome="written") == 0
         assert one.metric("cpgm_store_write_through_total", outcome="written") == 1
-        # A map sent inline in a plan is written through too.
+        # A map sent inline in a plan is written through too (in the background).
         inline = plan(other, map={"grid": EMPTY, "resolution": 0.1})
         assert inline.status == 200, inline.body
+        wait_until(
+            lambda: other.metric("cpgm_store_write_through_total", outcome="written") == 1,
+            10,
+            "the inline map written",
+        )
         again = plan(one, map_id=inline.body["map_id"])
         assert again.status == 200, again.body
         empty = cpgm.OccupancyMap.from_grid(np.array(EMPTY, np.int8), 0.1)
@@ -221,4 +226,4 @@ def test_a_corrupted_map_value_is_refused_and_the_replica_serves_on(
         inline = plan(other, map={"grid": fresh.cells.tolist(), "resolution": 0.1})
         assert inline.status == 200, inline.body
         with redis.Redis.from_url(redis_server.url, socket_timeout=5) as raw:
-            assert raw.get(key) == good
+            wait_until(lambda: raw.get(key) == good, 10, "the good value written again")

@@ -119,8 +119,10 @@ def test_named_maps_and_their_updates_are_one_world(shared: StoreSettings) -> No
         fresh = walled()
         assert (answer.body["version"], answer.body["map_id"]) == (2, fresh.map_id)
         assert answer.body["parent_map_id"] == first.body["map_id"]
-        # The first replica plans by name on version 2 (whether the follower or the read
-        # gate brought it there).
+        # The first replica's follower applies version 2 without being asked (no read)...
+        wait_until(lambda: one.runtime.named.held() == {"floor-1": 2}, 10, "the follower")
+        assert one.metric("cpgm_store_read_catch_ups_total") == 0
+        # ...and a plan by name there is on it.
         planned = plan(one, map_name="floor-1")
         assert planned.status == 200, planned.body
         assert (planned.body["map_version"], planned.body["map_id"]) == (2, fresh.map_id)

@@ -25,12 +25,14 @@ from benchmarks.report import (
 SECTIONS: dict[str, str] = {
     "build": "benchmarks.build",
     "search": "benchmarks.search",
+    "speed": "benchmarks.speed",
     "heuristics": "benchmarks.heuristics",
     "repeated": "benchmarks.repeated",
     "threads": "benchmarks.threads",
     "navigation": "benchmarks.navigation",
     "service": "benchmarks.service_overhead",
     "wire": "benchmarks.wire",
+    "ros2": "benchmarks.ros2",
     "memory": "benchmarks.memory_startup",
     "live": "benchmarks.live",
 }

@@ -30,6 +30,26 @@ TARGETS: dict[str, str] = {
     "search.octile-fewer-expansions": (
         "octile expands at least 1.5x fewer nodes than euclidean, same optimal cost"
     ),
+    "speed.round1-kernel": (
+        "today's search kernel at most the round-1 kernel's time (commit 09246e2) on the same "
+        "plans, same process, same expansions and costs"
+    ),
+    "speed.ns-per-expansion": (
+        "at most 100 ns per expansion (rects20-1000 octile, Nav2 warehouse plans)"
+    ),
+    "speed.vs-pyastar2d": (
+        "at most 0.8x pyastar2d's time on rects20-1000 and the Nav2 warehouse map, each side "
+        "in its own process"
+    ),
+    "speed.no-workspace": "cpgm.plan without a workspace as fast as with one (at most 1.05x)",
+    "speed.short-plan": "a 40-cell plan on a cached 1000x1000 map in at most 60 us (cpgm.plan)",
+    "speed.short-plan-two-threads": (
+        "40-cell plans: 2 threads at least 1.7x the throughput of 1 (calibration beside it)"
+    ),
+    "speed.goal-field": (
+        "a plan answered from a goal field: search_ms at least 30x less than the plain plan's "
+        "on the Nav2 warehouse map, same cost"
+    ),
     "repeated.weighted-1000": "weighted A* (gamma = 1) on 1000x1000 in at most 3 ms per plan",
     "repeated.no-per-call-alloc": "no per-cell arrays allocated per call",
     "threads.two-threads": (
@@ -58,6 +78,10 @@ TARGETS: dict[str, str] = {
     ),
     "navigation.turns": "turns before and after the straight-on tie-break: report them",
     "service.http-adds": "HTTP adds at most 5 ms at p50",
+    "ros2.action-round-trip": (
+        "a Nav2 action's round trip (send_goal + get_result) over the embedded zenoh peer at "
+        "most 3x the JSON cpgm/plan query on the same map, same path"
+    ),
     "service.zenoh-adds": "zenoh adds at most 2 ms at p50",
     "service.plan-throughput": (
         "POST /plan on a cached 64x64 map: at least 800 requests/s, no errors"

@@ -42,6 +42,7 @@ from cpgm.errors import (
     Timeout,
     VersionConflict,
 )
+from cpgm.fields import GoalField, build_goal_field
 from cpgm.grid import OccupancyMap, Pose2D, UnknownPolicy
 from cpgm.landmarks import Landmarks, build_landmarks
 from cpgm.live import LiveMap, LiveUpdate, LiveVersion
@@ -101,6 +102,7 @@ __all__ = [
     "CpgmUpdate",
     "ExpansionLimit",
     "GoalBlocked",
+    "GoalField",
     "GoalOutOfBounds",
     "Heuristic",
     "InvalidInput",
@@ -142,6 +144,7 @@ __all__ = [
     "__version__",
     "apply_patches",
     "build_cpgm",
+    "build_goal_field",
     "build_landmarks",
     "cell_at_point",
     "decode_grid",
@@ -180,10 +183,11 @@ def warmup() -> None:
     small = OccupancyMap.from_grid([[0, 0, 0], [0, 1, 0], [0, 0, 0]])
     build_cpgm(wide, Robot.circle(30.0), CpgmParams(mode="zoned"))
     costmap = build_cpgm(small, Robot.circle(0.0))
-    for heuristic in Heuristic:
-        params = PlannerParams(heuristic=heuristic, landmarks=1)
-        tables = build_landmarks(costmap, params) if heuristic is Heuristic.LANDMARKS else None
-        plan(costmap, (0, 0), (2, 2), params, landmarks=tables)
+    for heuristic in Heuristic:  # one search kernel per heuristic and turns tie-break
+        for straight in (True, False):
+            params = PlannerParams(heuristic=heuristic, landmarks=1, prefer_straight=straight)
+            tables = build_landmarks(costmap, params) if heuristic is Heuristic.LANDMARKS else None
+            plan(costmap, (0, 0), (2, 2), params, landmarks=tables)
     # The options around the search: a blocked goal with a tolerance, a partial path,
     # a start leaving the fatal zone, via points with yaws.
     walled = build_cpgm(small, Robot.circle(1.0))
@@ -201,6 +205,9 @@ def warmup() -> None:
     with contextlib.suppress(PlanningError):
         plan(split, (0, 0), (0, 2), PlannerParams())
     plan(split, (0, 0), (0, 2), PlannerParams(goal_tolerance_m=2.0))  # ends at the start
+    # Goal fields: the reverse search (leaving the fatal zone too) and a plan along one.
+    field = build_goal_field(walled, (2, 0), options)
+    plan(walled, (0, 1), (2, 0), options, goal_fields=[field])
     # Live maps: a patch of each kind (rasterising, the self-intersection check), the
     # incremental update of a live map's CPGM and its per-block minima, obstacles.
     patches: list[Patch] = [

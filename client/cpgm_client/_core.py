@@ -49,6 +49,7 @@ from cpgm_client._wire import (
     PointLike,
     RobotLike,
     TaskLike,
+    goal_to_wire,
     layer_fields,
     map_to_wire,
     point_to_wire,
@@ -258,6 +259,7 @@ class Core:
         cpgm: Mapping[str, Any] | None = None,
         layers: Iterable[LayerName] = (),
         planner: Mapping[str, Any] | None = None,
+        goal_fields: Iterable[PointLike] = (),
         name: str | None = None,
         timeout_s: float | None = None,
         request_id: str | None = None,
@@ -268,6 +270,9 @@ class Core:
         ``layers`` come back as arrays in :attr:`MapHandle.layers`. With ``name``, the
         map is kept under it (its next version: :attr:`MapHandle.version`): plan by
         the name, and change it with :meth:`update_map`.
+        ``goal_fields`` (cells or points): goals the fleet plans to often; the service
+        builds a field of exact costs to each, for ``planner``, and answers plans to them
+        without a search (:attr:`MapHandle.goal_fields`, ``metrics.goal_field``).
         """
         map_wire = map_to_wire(map)
         robot_wire = robot_to_wire(robot)
@@ -277,6 +282,9 @@ class Core:
             body["cpgm"] = cpgm_wire
         if planner is not None:
             body["planner"] = dict(planner)
+        goals = [goal_to_wire(goal) for goal in goal_fields]
+        if goals:
+            body["goal_fields"] = goals
         if name is not None:
             body["name"] = _map_name(name)
         source = _Source(body, map_wire, _KnownMaps.digest(map_wire))

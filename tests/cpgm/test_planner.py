@@ -42,6 +42,7 @@ from cpgm import (
     read_movingai,
     read_movingai_scenarios,
 )
+from cpgm._kernels import search as search_kernel
 from tests.cpgm import reference
 from tests.cpgm.reference import (
     RESOLUTIONS,
@@ -324,9 +325,11 @@ def test_metrics_have_every_field_of_the_spec() -> None:
         "goal_offset_m",
         "smoothed",
         "legs",
+        "goal_field",
     }
     c = clear_map()
     metrics = plan(c, CLEAR_START, CLEAR_GOAL).metrics
+    assert not metrics.goal_field
     assert metrics.build_ms == c.build_ms
     assert metrics.search_ms >= 0.0
 
@@ -396,21 +399,35 @@ def test_every_movingai_scenario_is_reproduced(
 SHARED_WORKSPACE = SearchWorkspace()
 
 
+def admissible_gamma(
+    heuristic: Heuristic, mu1: float, mu2: float, p_min: float, diagonal: bool
+) -> float:
+    """The largest admissible gamma, worked out by hand (docs/method.md): the length
+    heuristics may spend the least collision cost of a step, ``mu2 * p_min``, per unit of
+    its longest step's length; the model and landmark heuristics count it already."""
+    if heuristic in (Heuristic.EUCLIDEAN, Heuristic.OCTILE):
+        return mu1 + mu2 * p_min / (math.sqrt(2.0) if diagonal else 1.0)
+    return mu1
+
+
 @st.composite
-def planner_params(draw: st.DrawFn) -> PlannerParams:
+def planner_params(draw: st.DrawFn, p_min: float = 0.0) -> PlannerParams:
     mu1 = draw(st.sampled_from([0.0, 0.3, 0.5, 1.0]) | st.floats(0.0, 1.0), label="mu1")
-    gamma_kind = draw(st.sampled_from(["default", "admissible", "weighted"]), label="gamma")
+    heuristic = draw(st.sampled_from(list(Heuristic)), label="heuristic")
+    diagonal = draw(st.booleans(), label="diagonal")
+    gamma_kind = draw(
+        st.sampled_from(["default", "admissible", "up to the bound", "weighted"]), label="gamma"
+    )
     gamma: float | None = None
     if gamma_kind == "admissible":
         gamma = mu1 * draw(st.floats(0.0, 1.0))
+    elif gamma_kind == "up to the bound":  # above mu1 where p_min allows it
+        bound = admissible_gamma(heuristic, mu1, 1.0 - mu1, p_min, diagonal)
+        gamma = mu1 + (bound - mu1) * draw(st.floats(0.0, 1.0))
     elif gamma_kind == "weighted":
         gamma = mu1 + draw(st.floats(0.01, 3.0))
     return PlannerParams(
-        mu1=mu1,
-        mu2=1.0 - mu1,
-        gamma=gamma,
-        heuristic=draw(st.sampled_from(list(Heuristic)), label="heuristic"),
-        diagonal=draw(st.booleans(), label="diagonal"),
+        mu1=mu1, mu2=1.0 - mu1, gamma=gamma, heuristic=heuristic, diagonal=diagonal
     )
 
 
@@ -477,6 +494,25 @@ def assert_metrics_are_the_references(
         np.testing.assert_allclose(turn, 0.0, atol=1e-9)
 
 
+def assert_cost_is_the_optimum_when_admissible(
+    result: PlanResult, c: Cpgm, params: PlannerParams, expected: reference.Layers, best: float
+) -> None:
+    """The cost is the path's own, and csgraph's optimum whenever ``gamma`` is within the
+    heuristic's bound (worked out here from the reference layers' least passable P)."""
+    m = result.metrics
+    recomputed = reference.path_cost(result.cells, c.probability, params.mu1, params.mu2)
+    assert math.isclose(m.cost, recomputed, rel_tol=1e-9, abs_tol=1e-12)
+    p_min = float(expected.probability[expected.passable].min())
+    largest = admissible_gamma(params.heuristic, params.mu1, params.mu2, p_min, params.diagonal)
+    if params.effective_gamma <= largest:
+        event("gamma: admissible" + (" (above mu1)" if params.effective_gamma > params.mu1 else ""))
+        assert m.optimal
+        assert math.isclose(m.cost, best, rel_tol=1e-9, abs_tol=1e-12)
+    else:
+        assert not m.optimal
+        assert m.cost >= best - 1e-9 * max(1.0, best)
+
+
 @settings(max_examples=800, deadline=None)
 @given(data=st.data(), grid=occupancy_grids(), resolution=st.sampled_from(RESOLUTIONS))
 def test_paths_are_valid_and_optimal(
@@ -506,7 +542,7 @@ def test_paths_are_valid_and_optimal(
     np.testing.assert_array_equal(c.zone, expected.zone)
     passable = expected.passable
 
-    params = data.draw(planner_params(), label="planner")
+    params = data.draw(planner_params(c.p_min), label="planner")
     start = pick_cell(data, c, "start")
     goal = pick_cell(data, c, "goal")
     zone_names = ("safe", "caution", "danger", "fatal", "obstacle")
@@ -538,16 +574,8 @@ def test_paths_are_valid_and_optimal(
     tables = build_landmarks(c, params) if params.heuristic is Heuristic.LANDMARKS else None
     result = plan(c, start, goal, params, workspace=SHARED_WORKSPACE, landmarks=tables)
     assert_valid_path(result, c, start, goal, diagonal=params.diagonal)
-    m = result.metrics
-    cells = result.cells
-    recomputed = reference.path_cost(cells, c.probability, params.mu1, params.mu2)
-    assert math.isclose(m.cost, recomputed, rel_tol=1e-9, abs_tol=1e-12)
-    if params.effective_gamma <= params.mu1:
-        assert m.optimal
-        assert math.isclose(m.cost, best, rel_tol=1e-9, abs_tol=1e-12)
-    else:
-        assert not m.optimal
-        assert m.cost >= best - 1e-9 * max(1.0, best)
+    m, cells = result.metrics, result.cells
+    assert_cost_is_the_optimum_when_admissible(result, c, params, expected, best)
 
     assert_metrics_are_the_references(result, c, expected, reference.blocked_mask(grid, unknown),
                                       resolution, origin)  # fmt: skip
@@ -606,7 +634,7 @@ def test_workspace_arrays_are_not_reallocated_for_the_same_size() -> None:
         assert workspace._arrays is arrays
     # A larger map needs larger arrays.
     plan_or_error(random_cpgm(7, (60, 80)), workspace)
-    assert workspace._arrays.g is not arrays.g
+    assert workspace._arrays.state is not arrays.state
     assert workspace.cell_capacity >= 62 * 82
     assert workspace.nbytes > 0
 
@@ -627,13 +655,13 @@ def test_workspace_heap_grows_and_is_kept() -> None:
 
 
 def test_generation_counter_wraps_without_stale_stamps() -> None:
-    # Stamps are int32 generations; after about a billion searches the counter
+    # Stamps are 15-bit generations; after about 16 000 searches the counter
     # starts again from 1 and the stamps are cleared. (White box: the counter is
     # private, so the test winds it forward by hand.)
     maps = [random_cpgm(seed, (30, 40)) for seed in range(30, 36)]
     expected = [plan_or_error(c, None) for c in maps]
     workspace = SearchWorkspace()
     plan_or_error(maps[0], workspace)
-    workspace._generation = int(np.iinfo(np.int32).max) - 5
+    workspace._generation = search_kernel.STAMP_LIMIT - 6
     assert [plan_or_error(c, workspace) for c in maps] == expected
     assert workspace._generation < 100

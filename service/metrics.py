@@ -86,6 +86,51 @@ class ServiceMetrics:
             registry=r,
         )
         self.named_maps = Gauge("cpgm_named_maps", "Named maps held", registry=r)
+        # The shared store (CPGM_STORE_URL); all zero without one.
+        self.store_available = Gauge(
+            "cpgm_store_available", "1 while the shared store (Redis) answers", registry=r
+        )
+        self.store_requests = Counter(
+            "cpgm_store_requests",
+            "Shared store operations: ok, unavailable, corrupt (a value refused), conflict",
+            ["op", "outcome"],
+            registry=r,
+        )
+        self.store_seconds = Histogram(
+            "cpgm_store_seconds",
+            "Time of a shared store operation (get_grid: a fetch; decode_grid: its check)",
+            ["op"],
+            buckets=_MS_BUCKETS,
+            registry=r,
+        )
+        self.store_lookups = Counter(
+            "cpgm_store_lookups",
+            "Grids asked of the shared store: hit (found), miss (not there)",
+            ["result"],
+            registry=r,
+        )
+        self.store_log_lag_seconds = Histogram(
+            "cpgm_store_log_lag_seconds",
+            "From a version's append (by any replica) to its use here",
+            buckets=_MS_BUCKETS,
+            registry=r,
+        )
+        self.store_log_behind = Gauge(
+            "cpgm_store_log_behind",
+            "Versions of the names held here that are in the log and not yet applied",
+            registry=r,
+        )
+        self.store_read_catch_ups = Counter(
+            "cpgm_store_read_catch_ups",
+            "Reads by name that found this replica behind the shared store and caught up first",
+            registry=r,
+        )
+        self.store_write_through = Counter(
+            "cpgm_store_write_through",
+            "Maps sent inline written to the shared store: written, skipped (store away)",
+            ["outcome"],
+            registry=r,
+        )
         self.ready = Gauge(
             "cpgm_ready", "1 once kernels are warm and queryables declared", registry=r
         )

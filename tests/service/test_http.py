@@ -446,6 +446,7 @@ def test_health_readiness_and_metrics(service: ServiceHandle) -> None:
         "zenoh": True,
         "ros2": None,
         "named_maps": {"durable": False, "data_dir": None, "names": 0, "unrecovered": []},
+        "store": None,
         "stuck_worker": False,
     }
     metrics = service.client.get("/metrics")
@@ -464,6 +465,7 @@ def test_readiness_without_zenoh(start_service: StartService) -> None:
         "zenoh": None,
         "ros2": None,
         "named_maps": {"durable": False, "data_dir": None, "names": 0, "unrecovered": []},
+        "store": None,
         "stuck_worker": False,
     }
 

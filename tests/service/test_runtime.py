@@ -88,6 +88,7 @@ def test_readyz_is_503_while_warming_up_and_200_after(monkeypatch: pytest.Monkey
                 "zenoh": False,
                 "ros2": None,
                 "named_maps": {"durable": False, "data_dir": None, "names": 0, "unrecovered": []},
+                "store": None,
                 "stuck_worker": False,
             }
             assert client.get("/healthz").status_code == 200
@@ -102,6 +103,7 @@ def test_readyz_is_503_while_warming_up_and_200_after(monkeypatch: pytest.Monkey
                 "zenoh": True,
                 "ros2": None,
                 "named_maps": {"durable": False, "data_dir": None, "names": 0, "unrecovered": []},
+                "store": None,
                 "stuck_worker": False,
             }
             wait_for_queryable(session, "cpgm/plan")

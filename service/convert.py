@@ -12,13 +12,13 @@ import dataclasses
 import math
 import time
 from collections.abc import Iterable, Sequence
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 import numpy.typing as npt
 
 import cpgm
-from service import models, work
+from service import json_answers, models, work
 from service.errors import PayloadTooLarge, RequestValidationError, describe
 from service.named import NameInfo
 
@@ -379,14 +379,16 @@ def metrics_to_wire(metrics: cpgm.PathMetrics, build_ms: float) -> cpgm.PathMetr
 
 
 def _poses(poses: npt.NDArray[np.float64]) -> list[models.Pose]:
-    return [{"x": x, "y": y, "yaw": yaw} for x, y, yaw in poses.tolist()]
+    # Written by a compiled pass, put in place by json_answers.to_json (a dict per
+    # pose was most of what the service added to a long plan).
+    return cast("list[models.Pose]", json_answers.poses_json(poses))
 
 
 def path_to_wire(result: cpgm.PlanResult, occupancy: cpgm.OccupancyMap) -> models.Path:
     x, y = occupancy.cell_center(*result.reached)
     stopped = result.stopped_by
     return {
-        "cells": result.cells.tolist(),
+        "cells": cast("list[tuple[int, int]]", json_answers.cells_json(result.cells)),
         "poses": _poses(result.poses),
         "goal_reached": {"cell": result.reached, "x": x, "y": y},
         "partial": result.partial,

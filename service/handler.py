@@ -26,11 +26,10 @@ from dataclasses import dataclass, field
 from typing import Any, TypeAlias, TypeVar
 
 import pydantic
-import pydantic_core
 
 import cpgm
 import cpgm.fields
-from service import convert, models, operations, work
+from service import convert, json_answers, models, operations, work
 from service.cache import Outcome
 from service.cancel import CancelToken, DeadlineWatch
 from service.errors import (
@@ -241,7 +240,7 @@ class PlanningService:
             if isinstance(answer, bytes):
                 reply = Reply(200, answer, media_type=PNG)
             else:
-                body = pydantic_core.to_json(answer, inf_nan_mode="null")
+                body = json_answers.to_json(answer)
                 convert.check_answer_size(len(body), self.settings.max_response_bytes)
                 reply = _compressed(Reply(200, body)) if call.accept_gzip else Reply(200, body)
         except cpgm.Cancelled as cancelled:

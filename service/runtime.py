@@ -11,7 +11,7 @@ import logging
 import threading
 
 import cpgm
-from service import json_lists
+from service import json_answers, json_lists
 from service.admission import Admission, BodyBudget
 from service.handler import PlanningService
 from service.metrics import ServiceMetrics
@@ -97,6 +97,7 @@ class ServiceRuntime:
         Blocking."""
         cpgm.warmup()
         json_lists.warm_up()
+        json_answers.warm_up()
         # Every acknowledged version is back before the service says it is ready.
         self.unrecovered = self.named.recover()
         self.service.named_changed()

@@ -13,13 +13,12 @@ import math
 from typing import Any
 
 import numpy as np
-import pydantic_core
 import pytest
 from cpgm_client import LegMetrics, Metrics, SmoothedMetrics
 from cpgm_client._results import Path, _View
 
 import cpgm
-from service import convert
+from service import convert, json_answers
 
 
 def typed_fields(view: type[_View]) -> set[str]:
@@ -48,7 +47,7 @@ def planned() -> tuple[cpgm.PlanResult, cpgm.OccupancyMap]:
 
 def as_json(value: Any) -> Any:
     """``value`` as the service encodes it (non-finite floats as null)."""
-    return json.loads(pydantic_core.to_json(value, inf_nan_mode="null"))
+    return json.loads(json_answers.to_json(value))
 
 
 def assert_same(view: _View, core: Any) -> None:

@@ -242,6 +242,10 @@ def _lower_least(grid: PathGrid, least: npt.NDArray[np.float64], r: int, c: int)
     and is not measured. Along a path, one exact query serves the next cells
     until they may come nearer an obstacle than the least so far.
     """
+    if least[_LEAST] <= 1.0 and grid.blocked[r, c] == 0:
+        # A free cell is at least one cell from any blocked one (and from the map's
+        # edge): once a path has come that near, only a blocked cell can lower it.
+        return
     dr, dc = r - least[_AT_R], c - least[_AT_C]
     margin = least[_AT_CLEARANCE] - least[_LEAST] - _SLACK
     if margin >= 0.0 and margin * margin >= dr * dr + dc * dc:

@@ -15,7 +15,7 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
-from benchmarks.common import Note, Section
+from benchmarks.common import Note, Section, stat
 from benchmarks.targets import unknown_ids
 
 __all__ = ["EXPLANATIONS", "PAST_DECISIONS", "Explain", "unknown_references"]
@@ -110,6 +110,29 @@ def _transport_share(transport: str) -> Explain:
             "service's own request handler, measured in-process without any transport "
             "(JSON parse and validation, cache lookup, planning call, encoding the answer), "
             f"and {total - handler:.2f} ms in the transport." + floor_note
+        )
+
+    return explain
+
+
+def _outside_share(transport: str) -> Explain:
+    """Of the time ``transport`` adds to the search, the core's, the handler's, its own."""
+
+    def explain(sections: Mapping[str, Section]) -> str:
+        service = sections.get("service")
+        if service is None or "outside_search_ms" not in service.raw:
+            return "see the service table."
+        outside = {name: stat(v).median for name, v in service.raw["outside_search_ms"].items()}
+        core, handler = outside["in-process cpgm.plan"], outside["in-process handler"]
+        total = outside[transport]
+        return (
+            f"of the {total:.2f} ms median outside the search, {core:.2f} ms are the core's "
+            "own (tracing the path back, describing it, smoothing it, its poses: "
+            "`cpgm.plan` in-process), "
+            f"{handler - core:.2f} ms the request handler's (parse, validation, cache, "
+            f"JSON writer) and {total - handler:.2f} ms the transport's, with server, "
+            "client and benchmark on the same two shared cores (the figures of one quiet "
+            "machine are the lead's to take)."
         )
 
     return explain
@@ -251,6 +274,8 @@ EXPLANATIONS: dict[str, Explain] = {
     "memory.ready-warm": _startup_load,
     "service.http-adds": _transport_share("HTTP POST /plan"),
     "service.zenoh-adds": _transport_share("zenoh query cpgm/plan"),
+    "service.http-outside-search": _outside_share("HTTP POST /plan"),
+    "service.zenoh-outside-search": _outside_share("zenoh query cpgm/plan"),
 }
 """Target id -> the paragraph printed when that target is missed."""
 

@@ -1,10 +1,10 @@
 """What HTTP and zenoh add to a plan, and the throughput of ``POST /plan`` under wrk.
 
 A real ``cpgm serve`` process (HTTP and zenoh on free loopback ports, default
-settings otherwise: 2 workers, INFO request logs) receives the map once by
-``POST /maps``; then the same planning request (by ``map_id``, weighted
-``gamma = 1`` so that the search itself is short) goes, interleaved call by
-call, to:
+settings otherwise: 2 workers, INFO request logs, no goal field built on its own)
+receives the map once by ``POST /maps``; then the same planning request (by
+``map_id``, weighted ``gamma = 1`` so that the search itself is short) goes,
+interleaved call by call, to:
 
 - ``cpgm.plan`` in this process, on the same CPGM (the floor);
 - the service's request handler in this process (JSON parse, validation,
@@ -29,13 +29,18 @@ import os
 import re
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+import numpy.typing as npt
+import pydantic_core
 import zenoh
 from cpgm_client import zenoh_config
 
@@ -46,12 +51,18 @@ from benchmarks.common import (
     Contender,
     Section,
     Table,
+    fmt_ms,
+    fmt_ratio,
     interleave,
+    paired_ratio,
     percentile,
     stat,
 )
+from benchmarks.report import ROOT
 from benchmarks.serving import ServeProcess
+from benchmarks.threads import TWO_CORES, process_rate
 from benchmarks.zenoh_echo import echo, start_echo_server
+from service import json_answers
 from service.handler import Call, PlanningService
 from service.metrics import ServiceMetrics
 from service.settings import Settings, ZenohSettings
@@ -86,11 +97,17 @@ def ensure_wrk() -> tuple[str | None, str]:
     return (path, "installed with apt-get") if path else (None, "apt-get gave no wrk")
 
 
+_SEARCHING = {"CPGM_GOAL_FIELD_AFTER": "0"}
+"""The server's settings beyond the defaults: every plan searched. By default a goal
+planned to 20 times gets a goal field, and its plans then follow the field instead
+(``metrics.goal_field``): the figures here are those of a search's answer."""
+
+
 @contextlib.contextmanager
 def _serving() -> Iterator[ServeProcess]:
-    """A ready ``cpgm serve`` with default settings (2 workers), stopped on exit."""
+    """A ready ``cpgm serve`` (2 workers, every plan searched), stopped on exit."""
     with tempfile.TemporaryDirectory(prefix="cpgm-bench-serve-") as logs:
-        server = ServeProcess(Path(logs))
+        server = ServeProcess(Path(logs), env=_SEARCHING)
         try:
             server.wait_ready()
             yield server
@@ -235,28 +252,38 @@ class _Setup:
 
 
 def _contenders(
-    setup: _Setup, answers: dict[str, bytes], costs: dict[str, float]
+    setup: _Setup,
+    answers: dict[str, bytes],
+    costs: dict[str, float],
+    searched: dict[str, list[bytes]],
 ) -> dict[str, Callable[[], None]]:
-    """One plan by each path; the answers' bytes are kept, to be decoded once after."""
+    """One plan by each path; the answers' bytes are kept, to be decoded once after
+    (``searched``: every answer's ``metrics`` bytes, in call order)."""
     m, request = setup.m, setup.plan_request
     planner = cpgm.PlannerParams(gamma=1.0)
     workspace = cpgm.SearchWorkspace()
+    searched.update({PLAN: [], HANDLER: [], HTTP: [], ZENOH: []})
 
     def in_process() -> None:
         result = cpgm.plan(m.costmap, m.start, m.goal, planner, workspace=workspace)
         costs[PLAN] = result.metrics.cost
+        searched[PLAN].append(json.dumps({"search_ms": result.metrics.search_ms}).encode())
+
+    def kept(name: str, body: bytes) -> None:
+        answers[name] = body
+        searched[name].append(body[body.index(b'"metrics":') :])
 
     def in_handler() -> None:
-        answers[HANDLER] = setup.handler.handle(Call("plan", "http", "bench", body=request)).body
+        kept(HANDLER, setup.handler.handle(Call("plan", "http", "bench", body=request)).body)
 
     def over_http() -> None:
         code, body = _post(setup.connection, "/plan", request)
         if code != 200:
             raise RuntimeError(f"POST /plan answered {code}: {body[:200]!r}")
-        answers[HTTP] = body
+        kept(HTTP, body)
 
     def over_zenoh() -> None:
-        answers[ZENOH] = _zenoh_query(setup.session, "cpgm/plan", request)
+        kept(ZENOH, _zenoh_query(setup.session, "cpgm/plan", request))
 
     return {PLAN: in_process, HANDLER: in_handler, HTTP: over_http, ZENOH: over_zenoh}
 
@@ -284,8 +311,10 @@ def _latency(section: Section, setup: _Setup) -> Callable[[], None]:
     """The latency table and targets; the in-process handler call, for the tails."""
     answers: dict[str, bytes] = {}
     costs: dict[str, float] = {}
-    contenders = _contenders(setup, answers, costs)
+    searched: dict[str, list[bytes]] = {}
+    contenders = _contenders(setup, answers, costs, searched)
     samples, echo_samples, reply_bytes = _interleave_with_floor(setup, contenders)
+    outside = _outside_search(samples, searched)
     for name in (HANDLER, HTTP, ZENOH):
         costs[name] = json.loads(answers[name])["metrics"]["cost"]
     same = len({round(c, 9) for c in costs.values()}) == 1
@@ -308,6 +337,8 @@ def _latency(section: Section, setup: _Setup) -> Callable[[], None]:
         f"{percentile(echo_samples, 99) * 1e3:.3f} ms at p99."
     )
     section.tables.append(table)
+    section.tables.append(_outside_table(outside, len(answers[HTTP])))
+    section.raw["outside_search_ms"] = outside
     section.raw["latency_seconds"] = samples
     section.raw["latency"] = figures
     section.raw["zenoh_floor_seconds"] = echo_samples
@@ -318,7 +349,49 @@ def _latency(section: Section, setup: _Setup) -> Callable[[], None]:
     ):
         add, add99 = figures[name]["add_p50"] * 1e3, figures[name]["add_p99"] * 1e3
         section.target(target_id, f"{add:+.2f} ms (p99 {add99:+.2f} ms)", add <= limit and same)
+    for target_id, name in (("service.http-outside-search", HTTP),
+                            ("service.zenoh-outside-search", ZENOH)):  # fmt: skip
+        median = stat(outside[name]).median
+        section.target(target_id, f"{median:.2f} ms median", median <= 1.5 and same)
     return contenders[HANDLER]
+
+
+def _search_ms(metrics: bytes) -> float:
+    """``search_ms`` of an answer's ``"metrics": {...}`` and what follows it."""
+    at = metrics.index(b'"search_ms":') + len(b'"search_ms":')
+    return float(metrics[at : at + 40].split(b",", 1)[0].split(b"}", 1)[0])
+
+
+def _outside_search(
+    samples: dict[str, list[float]], searched: dict[str, list[bytes]]
+) -> dict[str, list[float]]:
+    """Per path, each timed call's wall time minus its own ``search_ms`` [ms]."""
+    outside = {}
+    for name, walls in samples.items():
+        timed = searched[name][-len(walls) :]  # the warm-up calls came first
+        outside[name] = [w * 1e3 - _search_ms(m) for w, m in zip(walls, timed, strict=True)]
+    return outside
+
+
+def _outside_table(outside: dict[str, list[float]], size: int) -> Table:
+    table = Table(
+        "Wall time minus the answer's own search_ms, ms (same calls as the latency table)",
+        ["path", "median", "p90", "min..max", "vs in-process cpgm.plan"],
+    )
+    base = stat(outside[PLAN]).median
+    for name, values in outside.items():
+        s = stat(values)
+        table.rows.append([
+            name, f"{s.median:.3f}", f"{percentile(values, 90):.3f}",
+            f"{s.low:.3f}..{s.high:.3f}", "" if name == PLAN else f"{s.median - base:+.3f}",
+        ])  # fmt: skip
+    table.notes.append(
+        f"What a caller waits for beyond the search ({size:,}-byte answers): the core's "
+        "share (in-process cpgm.plan: tracing the path back, describing it, smoothing it "
+        "and its poses), then the handler's (parse, validate, cache, JSON writer), then "
+        "the transport's."
+    )
+    return table
 
 
 # -------------------------------------------------------------------- tails
@@ -475,6 +548,160 @@ def _throughput(
     )
 
 
+# ------------------------------------------------------------ the answer's writer
+
+
+def _writer(section: Section, m: maps.BenchMap, calls: int) -> None:
+    """The answer's path written by the compiled writer against a dict per pose (before)."""
+    result = cpgm.plan(m.costmap, m.start, m.goal, cpgm.PlannerParams(gamma=1.0))
+    smoothed = result.smoothed.poses if result.smoothed is not None else np.zeros((0, 3))
+
+    def dicts(poses: npt.NDArray[np.float64]) -> list[dict[str, float]]:
+        return [{"x": x, "y": y, "yaw": yaw} for x, y, yaw in poses.tolist()]
+
+    def before() -> bytes:
+        path = {"cells": result.cells.tolist(), "poses": dicts(result.poses),
+                "smoothed": {"poses": dicts(smoothed)}}  # fmt: skip
+        return pydantic_core.to_json({"path": path, "metrics": result.metrics}, inf_nan_mode="null")
+
+    def compiled() -> bytes:
+        path = {"cells": json_answers.cells_json(result.cells),
+                "poses": json_answers.poses_json(result.poses),
+                "smoothed": {"poses": json_answers.poses_json(smoothed)}}  # fmt: skip
+        return json_answers.to_json({"path": path, "metrics": result.metrics})
+
+    same = before() == compiled()
+    samples = interleave(
+        [Contender("dict per pose (before)", before), Contender("compiled writer", compiled)],
+        calls,
+        warmup=20,
+    )
+    gain = paired_ratio(samples["dict per pose (before)"], samples["compiled writer"])
+    table = Table(
+        f"Writing a plan's path and metrics as JSON ({len(result.poses):,} poses, "
+        f"{len(smoothed):,} smoothed), ms",
+        ["writer", "median", "before / compiled"],
+    )
+    for name, values in samples.items():
+        table.rows.append([name, fmt_ms(stat(values)), "" if "before" in name else fmt_ratio(gain)])
+    table.notes.append(
+        f"Same bytes from both: {'yes' if same else 'NO'}. The compiled writer "
+        "(`service/json_answers.py`) has pydantic-core write the poses' floats as one list "
+        "of lists (the same number text as before) and a numba pass make them objects; "
+        "numba writes the cells."
+    )
+    section.tables.append(table)
+    section.raw["writer_seconds"] = samples
+
+
+# ------------------------------------------------------------ 2 workers vs 1
+
+SCALING_CLIENTS = 4
+"""Client threads (in one process of their own) sending plans to a replica."""
+
+
+def _client_rate(transport: str, target: str, body_file: Path, window_s: float) -> float:
+    """Plans/s answered to :data:`SCALING_CLIENTS` threads of a client process."""
+    command = [
+        sys.executable, "-m", "benchmarks.plan_clients", transport, target, str(body_file),
+        str(SCALING_CLIENTS), f"{window_s:g}",
+    ]  # fmt: skip
+    done = subprocess.run(
+        command, cwd=ROOT, capture_output=True, text=True, timeout=window_s + 120, check=False
+    )
+    if done.returncode != 0:
+        raise RuntimeError(f"plan clients failed: {done.stderr.strip()[-500:]}")
+    figures = json.loads(done.stdout.strip().splitlines()[-1])
+    return float(figures["plans"]) / float(figures["seconds"])
+
+
+ScalingRuns = dict[str, list[float]]
+"""``"<transport> <workers>"`` and ``"calibration <processes>"``: one rate a round."""
+
+
+def _scaling_rounds(
+    replicas: dict[int, tuple[ServeProcess, Path]], rounds: int, window_s: float
+) -> ScalingRuns:
+    runs: ScalingRuns = {}
+    with ProcessPoolExecutor(2) as pool:
+        process_rate(pool, 2, 0.2)  # the pool's processes started and compiled
+        for r in range(rounds):
+            order = [1, 2] if r % 2 == 0 else [2, 1]
+            for transport in ("http", "zenoh"):
+                for workers in order:
+                    server, body_file = replicas[workers]
+                    target = server.url if transport == "http" else server.endpoint
+                    rate = _client_rate(transport, target, body_file, window_s)
+                    runs.setdefault(f"{transport} {workers}", []).append(rate)
+            for processes in order:
+                rate = process_rate(pool, processes, min(window_s, 2.0))
+                runs.setdefault(f"calibration {processes}", []).append(rate)
+    return runs
+
+
+def _scaling(section: Section, config: Config, m: maps.BenchMap) -> None:
+    """One replica with 2 workers against one with 1, clients in a process of their own."""
+    rounds = 1 if config.quick else config.repeats
+    window_s = 1.0 if config.quick else 4.0
+    with tempfile.TemporaryDirectory(prefix="cpgm-bench-scaling-") as scratch:
+        replicas: dict[int, tuple[ServeProcess, Path]] = {}
+        try:
+            for workers in (1, 2):
+                server = ServeProcess(Path(scratch), env=_SEARCHING, workers=workers)
+                replicas[workers] = (server, Path(scratch) / f"plan-{workers}.json")
+            for server, body_file in replicas.values():
+                server.wait_ready()
+                connection = http.client.HTTPConnection("127.0.0.1", server.http_port, timeout=60)
+                try:
+                    body_file.write_bytes(_plan_body(_send_map(connection, m), m))
+                finally:
+                    connection.close()
+            runs = _scaling_rounds(replicas, rounds, window_s)
+        finally:
+            for server, _ in replicas.values():
+                server.stop()
+    section.raw["two_workers"] = runs
+    calibration = paired_ratio(runs["calibration 2"], runs["calibration 1"])
+    table = Table(
+        f"One replica, 1 worker vs 2: plans/s on {m.name} (gamma = 1, 1000-pose answers), "
+        f"{SCALING_CLIENTS} client threads in another process, {window_s:g} s windows",
+        ["transport", "1 worker", "2 workers", "2 vs 1", "calibration 2 vs 1 processes"],
+    )
+    for transport in ("http", "zenoh"):
+        one, two = runs[f"{transport} 1"], runs[f"{transport} 2"]
+        scaling = paired_ratio(two, one)
+        table.rows.append([
+            transport, f"{stat(one).median:.0f}", f"{stat(two).median:.0f}",
+            fmt_ratio(scaling), fmt_ratio(calibration),
+        ])  # fmt: skip
+        section.target(
+            f"service.two-workers-{transport}",
+            f"{scaling.median:.2f}x (calibration {calibration.median:.2f}x)",
+            scaling.median >= 1.7 if calibration.median >= TWO_CORES else None,
+            "" if calibration.median >= TWO_CORES else
+            f"the calibration shows {calibration.median:.2f}x of 2 cores: not judged",
+        )  # fmt: skip
+    table.notes.append(
+        "Ratios are medians of per-round ratios (rounds alternate which replica goes "
+        "first); the calibration is a compiled busy loop in 1 and 2 processes in the same "
+        "rounds (`benchmarks/threads.py`). Server, clients and benchmark share the machine."
+    )
+    section.tables.append(table)
+
+
+def _plan_body(map_id: str, m: maps.BenchMap) -> bytes:
+    """The latency table's planning request, by ``map_id``."""
+    return json.dumps(
+        {
+            "map_id": map_id,
+            "robot": _maps_body(m)["robot"],
+            "planner": {"gamma": 1.0},
+            "start": {"cell": list(m.start)},
+            "goal": {"cell": list(m.goal)},
+        }
+    ).encode()
+
+
 def run(config: Config) -> Section:
     started = time.perf_counter()
     size = 1000 if 1000 in config.sizes else max(config.sizes)
@@ -489,20 +716,14 @@ def run(config: Config) -> Section:
     with _serving() as server, contextlib.ExitStack() as stack:
         connection = http.client.HTTPConnection("127.0.0.1", server.http_port, timeout=60)
         stack.callback(connection.close)
-        plan_request = json.dumps(
-            {
-                "map_id": _send_map(connection, m),
-                "robot": _maps_body(m)["robot"],
-                "planner": {"gamma": 1.0},
-                "start": {"cell": list(m.start)},
-                "goal": {"cell": list(m.goal)},
-            }
-        ).encode()
+        plan_request = _plan_body(_send_map(connection, m), m)
         handler = _primed_handler(m)
         session = stack.enter_context(zenoh.open(zenoh_config(server.endpoint)))
         setup = _Setup(m, connection, session, handler, plan_request, calls)
         in_handler = _latency(section, setup)
         _gc_tails(section, in_handler, calls)
         _throughput(section, server, connection, config)
+    _writer(section, m, calls)
+    _scaling(section, config, m)
     section.seconds = time.perf_counter() - started
     return section

@@ -79,6 +79,20 @@ TARGETS: dict[str, str] = {
     "navigation.turns": "turns before and after the straight-on tie-break: report them",
     "service.http-adds": "HTTP adds at most 5 ms at p50",
     "service.zenoh-adds": "zenoh adds at most 2 ms at p50",
+    "service.http-outside-search": (
+        "HTTP: wall time minus search_ms at most 1.5 ms median for a 1000-pose answer"
+    ),
+    "service.zenoh-outside-search": (
+        "zenoh: wall time minus search_ms at most 1.5 ms median for a 1000-pose answer"
+    ),
+    "service.two-workers-http": (
+        "one replica, 2 workers: at least 1.7x the plans/s of 1 worker over HTTP, clients in "
+        "another process (calibration beside it)"
+    ),
+    "service.two-workers-zenoh": (
+        "one replica, 2 workers: at least 1.7x the plans/s of 1 worker over zenoh, clients in "
+        "another process (calibration beside it)"
+    ),
     "service.plan-throughput": (
         "POST /plan on a cached 64x64 map: at least 800 requests/s, no errors"
     ),

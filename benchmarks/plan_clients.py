@@ -1,0 +1,120 @@
+"""Clients in a process of their own: threads sending one plan request for a time window.
+
+``python -m benchmarks.plan_clients http|zenoh TARGET BODY_FILE THREADS WINDOW_S``
+(``TARGET`` an HTTP base URL or a zenoh endpoint) warms each thread's connection up,
+then has every thread send the request for ``WINDOW_S`` seconds from the same instant
+and prints one JSON line: the plans answered, the window measured and the summed
+``metrics.search_ms``. Run by :mod:`benchmarks.service_overhead`, so
+that no client shares the server's interpreter (nor the benchmark's).
+"""
+
+from __future__ import annotations
+
+import http.client
+import json
+import sys
+import threading
+import time
+import urllib.parse
+from collections.abc import Callable
+from pathlib import Path
+
+import zenoh
+from cpgm_client import zenoh_config
+
+__all__ = ["main"]
+
+_WARMUP_CALLS = 5
+
+
+def _http_sender(url: str, body: bytes) -> Callable[[], bytes]:
+    parts = urllib.parse.urlsplit(url)
+    connection = http.client.HTTPConnection(parts.hostname or "127.0.0.1", parts.port, timeout=60)
+    headers = {"Content-Type": "application/json"}
+
+    def send() -> bytes:
+        connection.request("POST", "/plan", body=body, headers=headers)
+        response = connection.getresponse()
+        answer = response.read()
+        if response.status != 200:
+            raise RuntimeError(f"POST /plan answered {response.status}: {answer[:200]!r}")
+        return answer
+
+    return send
+
+
+def _zenoh_sender(session: zenoh.Session, body: bytes) -> Callable[[], bytes]:
+    def send() -> bytes:
+        for reply in session.get("cpgm/plan", payload=body, timeout=60.0):
+            if reply.ok is None:
+                raise RuntimeError(f"zenoh error reply: {reply.err}")
+            return bytes(reply.ok.payload.to_bytes())
+        raise RuntimeError("no zenoh reply on cpgm/plan")
+
+    return send
+
+
+def main(argv: list[str]) -> int:
+    transport, target, body_file, threads_arg, window_arg = argv
+    body = Path(body_file).read_bytes()
+    threads, window_s = int(threads_arg), float(window_arg)
+    if transport == "zenoh":
+        with zenoh.open(zenoh_config(target)) as session:
+            return _run([_zenoh_sender(session, body) for _ in range(threads)], window_s)
+    return _run([_http_sender(target, body) for _ in range(threads)], window_s)
+
+
+def _run(senders: list[Callable[[], bytes]], window_s: float) -> int:
+    """Every sender on its own thread for one window; prints the figures."""
+    threads = len(senders)
+    counts = [0] * threads
+    search_ms = [0.0] * threads
+    failures: list[BaseException] = []
+    warm = threading.Barrier(threads + 1)
+    window = [0.0, 0.0]  # start, stop: set once every thread is warm
+    go = threading.Event()
+
+    def run(index: int) -> None:
+        send = senders[index]
+        try:
+            for _ in range(_WARMUP_CALLS):
+                send()
+        except Exception as exc:
+            failures.append(exc)
+            warm.abort()
+            return
+        try:
+            warm.wait()
+        except threading.BrokenBarrierError:
+            return
+        go.wait()
+        try:
+            while time.perf_counter() < window[1]:
+                answer = json.loads(send())
+                counts[index] += 1
+                search_ms[index] += answer["metrics"]["search_ms"]
+        except Exception as exc:  # reported below: a window with a failure counts for nothing
+            failures.append(exc)
+
+    workers = [threading.Thread(target=run, args=(i,)) for i in range(threads)]
+    for worker in workers:
+        worker.start()
+    try:
+        warm.wait()  # the window opens for every thread at once
+        window[0] = time.perf_counter()
+        window[1] = window[0] + window_s
+    except threading.BrokenBarrierError:
+        pass
+    go.set()
+    for worker in workers:
+        worker.join()
+    if failures:
+        print(f"plan clients failed: {failures[0]!r}", file=sys.stderr)
+        return 1
+    seconds = time.perf_counter() - window[0]
+    print(json.dumps({"plans": sum(counts), "seconds": seconds, "search_ms": sum(search_ms)}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -10,7 +10,8 @@ list, and a compiled pass turns each ``[x,y,yaw]`` into ``{"x":x,"y":y,"yaw":yaw
 
 A pose list goes into an answer as a :class:`Fragment`; :func:`to_json` serializes
 the answer with a placeholder for each fragment (a string carrying a random per-process
-token, which no request can predict) and puts the fragments' bytes in their places.
+token, which no request can predict) and puts the fragments' bytes in their places, in
+one pass.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from numba import njit
 __all__ = ["Fragment", "cells_json", "poses_json", "to_json", "warm_up"]
 
 _TOKEN = secrets.token_hex(16)
+_PLACEHOLDER = f'"{_TOKEN}"'.encode()
 _KEYS = (b'{"x":', b',"y":', b',"yaw":')
 
 
@@ -142,12 +144,21 @@ def to_json(answer: Any) -> bytes:
         if not isinstance(value, Fragment):
             raise TypeError(f"{type(value).__name__} is not JSON serializable")
         fragments.append(value.text)
-        return f"{_TOKEN}:{len(fragments) - 1}"
+        return _TOKEN
 
     body = pydantic_core.to_json(answer, inf_nan_mode="null", fallback=fallback)
-    for index, text in enumerate(fragments):
-        body = body.replace(f'"{_TOKEN}:{index}"'.encode(), text, 1)
-    return body
+    if not fragments:
+        return body
+    # The placeholders come out in the order the fragments were met: one pass puts them
+    # all in place (a replace apiece scanned the whole answer each time: a batch of 100
+    # plans, 300 fragments, spent more time there than in its searches' JSON).
+    pieces = body.split(_PLACEHOLDER)
+    if len(pieces) != len(fragments) + 1:
+        raise AssertionError("an answer's fragments and their placeholders do not match")
+    out = [pieces[0]]
+    for text, piece in zip(fragments, pieces[1:], strict=True):
+        out += (text, piece)
+    return b"".join(out)
 
 
 def warm_up() -> None:

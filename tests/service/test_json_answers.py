@@ -72,7 +72,7 @@ def test_fragments_land_where_they_were_and_strings_stay_strings() -> None:
     poses = np.array([[1.0, 2.0, 0.5], [3.25, -4.0, math.pi]])
     cells = np.array([[7, 8], [9, 10]], np.int64)
     # A request's own text that looks like a placeholder is answered as text.
-    lookalike = '"0123456789abcdef0123456789abcdef:0"'
+    lookalike = '"0123456789abcdef0123456789abcdef"'
     answer = {
         "name": lookalike,
         "path": {"cells": json_answers.cells_json(cells), "poses": json_answers.poses_json(poses)},
@@ -118,3 +118,11 @@ def test_a_plans_answer_holds_the_plans_cells_and_poses() -> None:
     assert path["cells"] == reference(result.cells.tolist())
     assert path["poses"] == reference(plain_poses(result.poses))
     assert path["smoothed"]["poses"] == reference(plain_poses(result.smoothed.poses))
+
+
+def test_many_fragments_each_land_in_its_own_place() -> None:
+    # A batch answer holds three fragments a task; each must go where its value was.
+    rows = [np.array([[float(i), -float(i), i / 7.0]]) for i in range(120)]
+    answer = [{"task": i, "poses": json_answers.poses_json(p)} for i, p in enumerate(rows)]
+    expected = [{"task": i, "poses": plain_poses(p)} for i, p in enumerate(rows)]
+    assert json.loads(json_answers.to_json(answer)) == reference(expected)

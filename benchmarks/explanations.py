@@ -210,12 +210,12 @@ def _batch(sections: Mapping[str, Section]) -> str:
             if calibration
             else ""
         )
-        + ", and what holds the GIL runs on one core whatever the workers: a profile of one "
-        "100-task batch on this map (cProfile around `PlanningService.handle`) puts ~8 % of "
-        "its time there (the poses as JSON objects 4.5 %, encoding the answer 1.3 %, "
-        "`tolist` and the metrics the rest), which alone caps 2 workers near 1.86x; the "
-        "searches' shared memory bandwidth takes the rest. Serving the poses without "
-        "Python objects (a compiled JSON writer) is what would take the batch past 1.7x."
+        + ", and what holds the GIL runs on one core whatever the workers. The poses are "
+        "now written by a compiled pass (`service/json_answers.py`), no longer as a dict "
+        "apiece; a profile of one 100-task batch on this map (cProfile around "
+        "`PlanningService.handle`, 1 worker) puts 7 % of its time outside the compiled "
+        "kernels (the searches alone 89 %), which caps 2 workers near 1.87x: the rest is "
+        "the two searches sharing one memory bus, which only a quiet machine can show."
     )
 
 

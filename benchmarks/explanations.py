@@ -15,7 +15,7 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
-from benchmarks.common import Note, Section
+from benchmarks.common import Note, Section, stat
 from benchmarks.targets import unknown_ids
 
 __all__ = ["EXPLANATIONS", "PAST_DECISIONS", "Explain", "unknown_references"]
@@ -115,6 +115,29 @@ def _transport_share(transport: str) -> Explain:
     return explain
 
 
+def _outside_share(transport: str) -> Explain:
+    """Of the time ``transport`` adds to the search, the core's, the handler's, its own."""
+
+    def explain(sections: Mapping[str, Section]) -> str:
+        service = sections.get("service")
+        if service is None or "outside_search_ms" not in service.raw:
+            return "see the service table."
+        outside = {name: stat(v).median for name, v in service.raw["outside_search_ms"].items()}
+        core, handler = outside["in-process cpgm.plan"], outside["in-process handler"]
+        total = outside[transport]
+        return (
+            f"of the {total:.2f} ms median outside the search, {core:.2f} ms are the core's "
+            "own (tracing the path back, describing it, smoothing it, its poses: "
+            "`cpgm.plan` in-process), "
+            f"{handler - core:.2f} ms the request handler's (parse, validation, cache, "
+            f"JSON writer) and {total - handler:.2f} ms the transport's, with server, "
+            "client and benchmark on the same two shared cores (the figures of one quiet "
+            "machine are the lead's to take)."
+        )
+
+    return explain
+
+
 def _gil(_sections: Mapping[str, Section]) -> str:
     return (
         "the plans release the GIL only inside the kernels; the rest of cpgm.plan "
@@ -187,12 +210,12 @@ def _batch(sections: Mapping[str, Section]) -> str:
             if calibration
             else ""
         )
-        + ", and what holds the GIL runs on one core whatever the workers: a profile of one "
-        "100-task batch on this map (cProfile around `PlanningService.handle`) puts ~8 % of "
-        "its time there (the poses as JSON objects 4.5 %, encoding the answer 1.3 %, "
-        "`tolist` and the metrics the rest), which alone caps 2 workers near 1.86x; the "
-        "searches' shared memory bandwidth takes the rest. Serving the poses without "
-        "Python objects (a compiled JSON writer) is what would take the batch past 1.7x."
+        + ", and what holds the GIL runs on one core whatever the workers. The poses are "
+        "now written by a compiled pass (`service/json_answers.py`), no longer as a dict "
+        "apiece; a profile of one 100-task batch on this map (cProfile around "
+        "`PlanningService.handle`, 1 worker) puts 7 % of its time outside the compiled "
+        "kernels (the searches alone 89 %), which caps 2 workers near 1.87x: the rest is "
+        "the two searches sharing one memory bus, which only a quiet machine can show."
     )
 
 
@@ -251,6 +274,8 @@ EXPLANATIONS: dict[str, Explain] = {
     "memory.ready-warm": _startup_load,
     "service.http-adds": _transport_share("HTTP POST /plan"),
     "service.zenoh-adds": _transport_share("zenoh query cpgm/plan"),
+    "service.http-outside-search": _outside_share("HTTP POST /plan"),
+    "service.zenoh-outside-search": _outside_share("zenoh query cpgm/plan"),
 }
 """Target id -> the paragraph printed when that target is missed."""
 

@@ -14,7 +14,7 @@ import logging
 import threading
 
 import cpgm
-from service import json_lists
+from service import json_answers, json_lists
 from service.admission import Admission, BodyBudget
 from service.handler import PlanningService
 from service.metrics import ServiceMetrics
@@ -139,6 +139,7 @@ class ServiceRuntime:
         Blocking."""
         cpgm.warmup()
         json_lists.warm_up()
+        json_answers.warm_up()
         # Every acknowledged version is back before the service says it is ready: from
         # the shared store (the follower's first catch-up), else from CPGM_DATA_DIR.
         if self.follower is not None:

@@ -71,13 +71,13 @@ def run(config: Config) -> Section:
             occupancy, robot = m.occupancy, m.robot
             blocked = occupancy.blocked
             reference = scipy_cpgm.build(blocked, maps.RESOLUTION_M, robot)
-            identical, detail = scipy_cpgm.compare(m.costmap, reference)
+            identical, detail = scipy_cpgm.compare(m.cpgm_map, reference)
             worst_identical &= identical
             layers = (
-                m.costmap.zone,
-                m.costmap.probability,
-                m.costmap.distance_m,
-                m.costmap.search_costs,
+                m.cpgm_map.zone,
+                m.cpgm_map.probability,
+                m.cpgm_map.distance_m,
+                m.cpgm_map.search_costs,
             )
             targets = tuple(np.empty_like(a) for a in layers)
             for target in targets:

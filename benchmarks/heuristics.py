@@ -75,10 +75,10 @@ def _model_vs_euclidean(config: Config, section: Section) -> None:
     for kind in ("noise10", "rects20"):
         for size in sizes:
             m = maps.bench_map(kind, size)
-            costmap = cpgm.build_cpgm(m.occupancy, m.robot, zoned)
+            cpgm_map = cpgm.build_cpgm(m.occupancy, m.robot, zoned)
             euclidean = cpgm.PlannerParams(heuristic=cpgm.Heuristic.EUCLIDEAN, timeout_ms=None)
-            old, old_last = _planner(costmap, m.start, m.goal, euclidean)
-            new, new_last = _planner(costmap, m.start, m.goal, cpgm.PlannerParams(timeout_ms=None))
+            old, old_last = _planner(cpgm_map, m.start, m.goal, euclidean)
+            new, new_last = _planner(cpgm_map, m.start, m.goal, cpgm.PlannerParams(timeout_ms=None))
             samples = interleave(
                 [Contender("euclidean", old), Contender("model", new)], config.repeats, 1
             )
@@ -124,14 +124,14 @@ def _landmarks_vs_octile(config: Config, section: Section) -> None:
     figures = []
     for kind, size in picks:
         s = scenes.scene(kind, size)
-        costmap = s.build()
+        cpgm_map = s.build()
         octile = cpgm.PlannerParams(heuristic=cpgm.Heuristic.OCTILE, timeout_ms=None)
         alt = cpgm.PlannerParams(heuristic=cpgm.Heuristic.LANDMARKS, landmarks=8, timeout_ms=None)
         started = time.perf_counter()
-        tables = cpgm.build_landmarks(costmap, alt)
+        tables = cpgm.build_landmarks(cpgm_map, alt)
         build_s = time.perf_counter() - started
-        oct_call, oct_last = _planner(costmap, s.start, s.goal, octile)
-        alt_call, alt_last = _planner(costmap, s.start, s.goal, alt, landmarks=tables)
+        oct_call, oct_last = _planner(cpgm_map, s.start, s.goal, octile)
+        alt_call, alt_last = _planner(cpgm_map, s.start, s.goal, alt, landmarks=tables)
         samples = interleave(
             [Contender("octile", oct_call), Contender("landmarks", alt_call)], config.repeats, 1
         )
@@ -198,10 +198,10 @@ def _per_expansion(config: Config, section: Section) -> None:
     for kind in ("noise10", "rects20"):
         for size in sizes:
             m = maps.bench_map(kind, size)
-            call, last = _planner(m.costmap, m.start, m.goal,
+            call, last = _planner(m.cpgm_map, m.start, m.goal,
                                   cpgm.PlannerParams(timeout_ms=None, smooth=False))  # fmt: skip
             contenders = [Contender("cpgm", call)]
-            weights = pyastar2d_weights(m.costmap)
+            weights = pyastar2d_weights(m.cpgm_map)
             if pyastar2d is not None:
                 astar = functools.partial(
                     pyastar2d.astar_path, weights, m.start, m.goal, allow_diagonal=True

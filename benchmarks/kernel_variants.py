@@ -202,9 +202,9 @@ def _trace_path(parent: npt.NDArray[np.int32], goal: int) -> npt.NDArray[np.int6
     return path
 
 
-def round1_costs(costmap: cpgm.Cpgm) -> npt.NDArray[np.float32]:
-    """``costmap``'s flat padded search costs as round 1 had them: ``inf`` where not passable."""
-    costs = costmap.search_costs.reshape(-1)
+def round1_costs(cpgm_map: cpgm.Cpgm) -> npt.NDArray[np.float32]:
+    """``cpgm_map``'s flat padded search costs as round 1 had them: ``inf`` where not passable."""
+    costs = cpgm_map.search_costs.reshape(-1)
     out = np.where(costs > 1.0, np.float32(np.inf), costs).astype(np.float32)
     out.setflags(write=False)
     return out

@@ -131,14 +131,14 @@ def _measure_map(
     ]
     samples = interleave(contenders, config.repeats, config.warmup)
     with live.acquire() as version:
-        costmap = version.cpgms()[0]
+        cpgm_map = version.cpgms()[0]
         built = cpgm.build_cpgm(version.map, ROBOT)
         identical = all(
-            getattr(costmap, layer).tobytes() == getattr(built, layer).tobytes()
+            getattr(cpgm_map, layer).tobytes() == getattr(built, layer).tobytes()
             for layer in ("zone", "probability", "distance_m", "search_costs")
         )
         fresh = cpgm.OccupancyMap(version.map.cells, RESOLUTION_M)
-        identical &= costmap.p_min == built.p_min and version.map.map_id == fresh.map_id
+        identical &= cpgm_map.p_min == built.p_min and version.map.map_id == fresh.map_id
     return samples, first_ms, identical
 
 
@@ -217,7 +217,7 @@ def _obstacles(config: Config, section: Section) -> None:
     for cell in (start, goal):
         _clear_disc(grid, cell, 20)
     occupancy = cpgm.OccupancyMap.from_grid(grid, RESOLUTION_M)
-    costmap = cpgm.build_cpgm(occupancy, ROBOT)
+    cpgm_map = cpgm.build_cpgm(occupancy, ROBOT)
     workspace = cpgm.SearchWorkspace()
     rng = np.random.default_rng(3)
     circles: list[cpgm.CirclePatch | cpgm.PolygonPatch] = []
@@ -230,16 +230,16 @@ def _obstacles(config: Config, section: Section) -> None:
     space = cpgm.ObstacleSpace()
 
     def plain() -> None:
-        cpgm.plan(costmap, start, goal, workspace=workspace)
+        cpgm.plan(cpgm_map, start, goal, workspace=workspace)
 
     def with_obstacles() -> None:  # as the service plans: one obstacle space per worker
-        cpgm.plan(space.apply(costmap, circles), start, goal, workspace=workspace)
+        cpgm.plan(space.apply(cpgm_map, circles), start, goal, workspace=workspace)
 
     def with_copy() -> None:
-        cpgm.plan(cpgm.with_obstacles(costmap, circles), start, goal, workspace=workspace)
+        cpgm.plan(cpgm.with_obstacles(cpgm_map, circles), start, goal, workspace=workspace)
 
     def obstacles_only() -> None:
-        space.apply(costmap, circles)
+        space.apply(cpgm_map, circles)
 
     samples = interleave(
         [
@@ -289,14 +289,14 @@ def _validation(config: Config, section: Section) -> None:
     start, goal = (20, 20), (size - 21, size - 21)
     for cell in (start, goal):
         _clear_disc(grid, cell, 20)
-    costmap = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid(grid, RESOLUTION_M), ROBOT)
-    result = cpgm.plan(costmap, start, goal)
+    cpgm_map = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid(grid, RESOLUTION_M), ROBOT)
+    result = cpgm.plan(cpgm_map, start, goal)
     poses = result.poses
     index = np.linspace(0, len(poses) - 1, 1000).round().astype(int)
     path = poses[index]
 
     def validate() -> None:
-        cpgm.validate_path(costmap, poses=path, max_probability=0.9)
+        cpgm.validate_path(cpgm_map, poses=path, max_probability=0.9)
 
     samples = interleave([Contender("validate", validate)], config.repeats * 20, config.warmup)
     median = stat(samples["validate"])

@@ -78,7 +78,7 @@ class BenchMap:
     seed: int
     occupancy: cpgm.OccupancyMap
     robot: cpgm.Robot
-    costmap: cpgm.Cpgm
+    cpgm_map: cpgm.Cpgm
     start: tuple[int, int]
     goal: tuple[int, int]
     goal_moved: bool
@@ -163,17 +163,19 @@ def bench_map(kind: str, size: int) -> BenchMap:
     grid, start, goal = make_grid(kind, size)
     robot = robot_for(kind)
     occupancy = cpgm.OccupancyMap.from_grid(grid, resolution=RESOLUTION_M)
-    costmap = cpgm.build_cpgm(occupancy, robot)
-    goal, moved = _connected_goal(costmap.zone < cpgm.ZONE_CODES["fatal"], start, goal)
-    return BenchMap(kind, size, seed_for(kind, size), occupancy, robot, costmap, start, goal, moved)
+    cpgm_map = cpgm.build_cpgm(occupancy, robot)
+    goal, moved = _connected_goal(cpgm_map.zone < cpgm.ZONE_CODES["fatal"], start, goal)
+    return BenchMap(
+        kind, size, seed_for(kind, size), occupancy, robot, cpgm_map, start, goal, moved
+    )
 
 
 def pyastar2d_weights(
-    costmap: cpgm.Cpgm, mu1: float = 0.3, mu2: float = 0.7
+    cpgm_map: cpgm.Cpgm, mu1: float = 0.3, mu2: float = 0.7
 ) -> npt.NDArray[np.float32]:
     """``1 + (mu2 / mu1) * P``, inf where not passable (pyastar2d needs weights >= 1)."""
-    weights = (1.0 + (mu2 / mu1) * costmap.probability.astype(np.float64)).astype(np.float32)
-    weights[costmap.zone >= cpgm.ZONE_CODES["fatal"]] = np.inf
+    weights = (1.0 + (mu2 / mu1) * cpgm_map.probability.astype(np.float64)).astype(np.float32)
+    weights[cpgm_map.zone >= cpgm.ZONE_CODES["fatal"]] = np.inf
     return weights
 
 

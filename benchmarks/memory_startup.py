@@ -56,9 +56,9 @@ del grid
 occupancy.blocked
 out["map"] = peak()
 if phase == "full":
-    costmap = cpgm.build_cpgm(occupancy, robot_for(kind))
+    cpgm_map = cpgm.build_cpgm(occupancy, robot_for(kind))
     out["build"] = peak()
-    result = cpgm.plan(costmap, start, goal, cpgm.PlannerParams(timeout_ms=None))
+    result = cpgm.plan(cpgm_map, start, goal, cpgm.PlannerParams(timeout_ms=None))
     out["plan"] = peak()
     out["expanded"] = result.metrics.expanded
 # For the record: ru_maxrss, which on Linux keeps the parent's high-water mark across

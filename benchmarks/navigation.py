@@ -50,7 +50,7 @@ MOVINGAI = Path(__file__).resolve().parent.parent / "tests" / "data" / "movingai
 
 # ------------------------------------------------------------------------ batches
 def _tasks(m: maps.BenchMap, count: int, seed: int = 5) -> list[dict[str, Any]]:
-    passable = np.argwhere(m.costmap.zone < cpgm.ZONE_CODES["fatal"])
+    passable = np.argwhere(m.cpgm_map.zone < cpgm.ZONE_CODES["fatal"])
     rng = np.random.default_rng(seed)
     picks = passable[rng.integers(0, len(passable), size=(count, 2))]
     return [{"start": {"cell": a.tolist()}, "goal": {"cell": b.tolist()}} for a, b in picks]
@@ -153,14 +153,16 @@ def _batches(config: Config, section: Section) -> None:
 
 # ------------------------------------------------------------------------ smoothing
 def _search(
-    costmap: cpgm.Cpgm,
+    cpgm_map: cpgm.Cpgm,
     start: tuple[int, int],
     goal: tuple[int, int],
     params: cpgm.PlannerParams,
     search_ms: list[float],
     workspace: cpgm.SearchWorkspace,
 ) -> None:
-    search_ms.append(cpgm.plan(costmap, start, goal, params, workspace=workspace).metrics.search_ms)
+    search_ms.append(
+        cpgm.plan(cpgm_map, start, goal, params, workspace=workspace).metrics.search_ms
+    )
 
 
 def _smoothing(config: Config, section: Section) -> None:
@@ -168,7 +170,7 @@ def _smoothing(config: Config, section: Section) -> None:
     picks: list[tuple[str, cpgm.Cpgm, tuple[int, int], tuple[int, int]]] = []
     for kind in ("noise10", "rects20"):
         m = maps.bench_map(kind, size)
-        picks.append((m.name, m.costmap, m.start, m.goal))
+        picks.append((m.name, m.cpgm_map, m.start, m.goal))
     free = cpgm.OccupancyMap.from_grid(np.zeros((size, size), np.int8), maps.RESOLUTION_M)
     picks.append((f"free-{size}", cpgm.build_cpgm(free, cpgm.Robot.circle(0.1)),
                   (0, 0), (size - 1, size - 1)))  # fmt: skip
@@ -180,19 +182,19 @@ def _smoothing(config: Config, section: Section) -> None:
          "(describe + smooth) / search"],
     )  # fmt: skip
     worst = 0.0
-    for name, costmap, start, goal in picks:
+    for name, cpgm_map, start, goal in picks:
         # One workspace each, reused: neither pays for fresh work arrays.
         smoothed, plain = cpgm.SearchWorkspace(), cpgm.SearchWorkspace()
         params = cpgm.PlannerParams(timeout_ms=None)
         unsmoothed = cpgm.PlannerParams(timeout_ms=None, smooth=False)
-        result = cpgm.plan(costmap, start, goal, params, workspace=smoothed)
+        result = cpgm.plan(cpgm_map, start, goal, params, workspace=smoothed)
         search_ms: list[float] = []
         samples = interleave(
             [
                 Contender("plain", functools.partial(
-                    _search, costmap, start, goal, unsmoothed, search_ms, plain)),
+                    _search, cpgm_map, start, goal, unsmoothed, search_ms, plain)),
                 Contender("smoothed", functools.partial(
-                    cpgm.plan, costmap, start, goal, params, workspace=smoothed)),
+                    cpgm.plan, cpgm_map, start, goal, params, workspace=smoothed)),
             ],
             config.repeats,
             1,
@@ -246,7 +248,7 @@ def _turns(config: Config, section: Section) -> None:
     picks: list[tuple[str, cpgm.Cpgm, list[tuple[tuple[int, int], tuple[int, int]]]]] = []
     for kind in ("noise10", "rects20"):
         m = maps.bench_map(kind, size)
-        picks.append((m.name, m.costmap, [(m.start, m.goal)]))
+        picks.append((m.name, m.cpgm_map, [(m.start, m.goal)]))
     for kind in ("warehouse", "city"):
         s = scenes.scene(kind, size)
         picks.append((s.name, s.build(), [(s.start, s.goal)]))
@@ -260,16 +262,16 @@ def _turns(config: Config, section: Section) -> None:
         "mu2 = 0": {"mu1": 1.0, "mu2": 0.0},
         "mu2 = 0, euclidean": {"mu1": 1.0, "mu2": 0.0, "heuristic": "euclidean"},
     }
-    for name, costmap, queries in picks:
+    for name, cpgm_map, queries in picks:
         row = [name]
         for weights in weightings.values():
             before_turns, after_turns, same = [], [], True
             for start, goal in queries:
                 common = {"smooth": False, "timeout_ms": None, **weights}
                 before = cpgm.plan(
-                    costmap, start, goal, cpgm.PlannerParams(prefer_straight=False, **common)
+                    cpgm_map, start, goal, cpgm.PlannerParams(prefer_straight=False, **common)
                 )
-                after = cpgm.plan(costmap, start, goal, cpgm.PlannerParams(**common))
+                after = cpgm.plan(cpgm_map, start, goal, cpgm.PlannerParams(**common))
                 before_turns.append(before.metrics.turns)
                 after_turns.append(after.metrics.turns)
                 same &= math.isclose(before.metrics.cost, after.metrics.cost, rel_tol=1e-9)

@@ -109,12 +109,12 @@ def run(config: Config) -> Section:
             kernel: list[float] = kernel,
             last: list[cpgm.PlanResult] = last,
         ) -> None:
-            result = cpgm.plan(m.costmap, m.start, m.goal, params, workspace=ws)
+            result = cpgm.plan(m.cpgm_map, m.start, m.goal, params, workspace=ws)
             kernel.append(result.metrics.search_ms)
             last[:] = [result]
 
         def fresh(m: maps.BenchMap = m) -> None:
-            cpgm.plan(m.costmap, m.start, m.goal, params)
+            cpgm.plan(m.cpgm_map, m.start, m.goal, params)
 
         for _ in range(5):
             reused()

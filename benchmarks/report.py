@@ -88,8 +88,8 @@ def maps_table(sizes: Sequence[int]) -> Table:
     for size in sizes:
         for kind in maps.KINDS:
             m = maps.bench_map(kind, size)
-            passable = m.costmap.zone < cpgm.ZONE_CODES["fatal"]
-            risky = int(np.count_nonzero(passable & (m.costmap.probability > 0)))
+            passable = m.cpgm_map.zone < cpgm.ZONE_CODES["fatal"]
+            risky = int(np.count_nonzero(passable & (m.cpgm_map.probability > 0)))
             table.rows.append(
                 [
                     m.name,

@@ -158,7 +158,7 @@ class PlanSet:
     name: str
     occupancy: cpgm.OccupancyMap
     robot: cpgm.Robot
-    costmap: cpgm.Cpgm
+    cpgm_map: cpgm.Cpgm
     plans: tuple[tuple[tuple[int, int], tuple[int, int]], ...]
 
 
@@ -168,8 +168,8 @@ def nav2_warehouse(count: int = 12, seed: int = 22) -> PlanSet:
     among the cells of the largest 4-connected passable region, kept when they are at
     least half the map's diagonal apart."""
     occupancy = cpgm.read_ros_map(NAV2_WAREHOUSE_FILE)
-    costmap = cpgm.build_cpgm(occupancy, NAV2_ROBOT)
-    labels, _count = ndimage.label(costmap.zone < cpgm.ZONE_CODES["fatal"])
+    cpgm_map = cpgm.build_cpgm(occupancy, NAV2_ROBOT)
+    labels, _count = ndimage.label(cpgm_map.zone < cpgm.ZONE_CODES["fatal"])
     sizes = np.bincount(labels.reshape(-1))[1:]
     rows, cols = np.nonzero(labels == 1 + int(np.argmax(sizes)))
     height, width = occupancy.shape
@@ -180,4 +180,4 @@ def nav2_warehouse(count: int = 12, seed: int = 22) -> PlanSet:
         a, b = (int(i) for i in rng.integers(rows.size, size=2))
         if np.hypot(rows[a] - rows[b], cols[a] - cols[b]) >= least:
             plans.append(((int(rows[a]), int(cols[a])), (int(rows[b]), int(cols[b]))))
-    return PlanSet("nav2-warehouse", occupancy, NAV2_ROBOT, costmap, tuple(plans))
+    return PlanSet("nav2-warehouse", occupancy, NAV2_ROBOT, cpgm_map, tuple(plans))

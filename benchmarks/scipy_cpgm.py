@@ -81,17 +81,17 @@ def build(
     return ScipyLayers(zone, probability, distance)
 
 
-def compare(costmap: cpgm.Cpgm, reference: ScipyLayers) -> tuple[bool, str]:
+def compare(cpgm_map: cpgm.Cpgm, reference: ScipyLayers) -> tuple[bool, str]:
     """Whether the core's layers equal the reference: zone and probability exactly,
     distance within float32 rounding where both are finite, inf at the same cells."""
     problems = []
-    zone_diff = int(np.count_nonzero(costmap.zone != reference.zone))
+    zone_diff = int(np.count_nonzero(cpgm_map.zone != reference.zone))
     if zone_diff:
         problems.append(f"{zone_diff} zone cells differ")
-    probability_diff = int(np.count_nonzero(costmap.probability != reference.probability))
+    probability_diff = int(np.count_nonzero(cpgm_map.probability != reference.probability))
     if probability_diff:
         problems.append(f"{probability_diff} probabilities differ")
-    ours, theirs = costmap.distance_m, reference.distance_m
+    ours, theirs = cpgm_map.distance_m, reference.distance_m
     finite = np.isfinite(ours) & np.isfinite(theirs)
     if bool(np.any(np.isfinite(ours) != np.isfinite(theirs))):
         problems.append("inf distances at different cells")

@@ -59,24 +59,24 @@ PYTHON_EUCLIDEAN_MAX_SIZE = 500
 PYTHON_ONCE_MAX_SIZE = 2000  # octile, a single run
 
 
-def recost(costmap: cpgm.Cpgm, cells: npt.NDArray[np.integer[Any]]) -> tuple[float, int]:
+def recost(cpgm_map: cpgm.Cpgm, cells: npt.NDArray[np.integer[Any]]) -> tuple[float, int]:
     """``(cost in the CPGM model, number of corner-cutting diagonal steps)`` of a path."""
     cells = np.asarray(cells, dtype=np.int64)
     steps = np.diff(cells, axis=0)
     diagonal = np.all(steps != 0, axis=1)
-    target_p = costmap.probability[cells[1:, 0], cells[1:, 1]].astype(np.float64)
+    target_p = cpgm_map.probability[cells[1:, 0], cells[1:, 1]].astype(np.float64)
     cost = float(np.sum(MU1 * np.where(diagonal, SQRT2, 1.0) + MU2 * target_p))
-    blocked = costmap.zone >= cpgm.ZONE_CODES["fatal"]
+    blocked = cpgm_map.zone >= cpgm.ZONE_CODES["fatal"]
     rows, cols = cells[:-1, 0], cells[:-1, 1]
     cut = diagonal & (blocked[rows + steps[:, 0], cols] | blocked[rows, cols + steps[:, 1]])
     return cost, int(np.count_nonzero(cut))
 
 
-def _networkx_graph(costmap: cpgm.Cpgm) -> nx.DiGraph:
+def _networkx_graph(cpgm_map: cpgm.Cpgm) -> nx.DiGraph:
     """Our search graph as a networkx DiGraph: node ``r * W + c``, edge ``mu1 k + mu2 P(b)``."""
-    height, width = costmap.shape
-    passable = costmap.zone < cpgm.ZONE_CODES["fatal"]
-    probability = costmap.probability.astype(np.float64).reshape(-1)
+    height, width = cpgm_map.shape
+    passable = cpgm_map.zone < cpgm.ZONE_CODES["fatal"]
+    probability = cpgm_map.probability.astype(np.float64).reshape(-1)
     sources, targets, weights = [], [], []
     for dr, dc, length in cpgm.MOTIONS:
         r0, r1 = max(0, -dr), height - max(0, dr)
@@ -195,7 +195,7 @@ def _cpgm_contenders(
         )
 
         def call() -> None:
-            result = cpgm.plan(m.costmap, m.start, m.goal, params, workspace=workspaces[heuristic])
+            result = cpgm.plan(m.cpgm_map, m.start, m.goal, params, workspace=workspaces[heuristic])
             results[heuristic] = result
             kernel_ms[heuristic].append(result.metrics.search_ms)
 
@@ -210,7 +210,7 @@ def _python_contenders(m: maps.BenchMap, python: dict[str, PythonResult]) -> lis
     if size > PYTHON_ONCE_MAX_SIZE:
         return []
     grid = baseline_astar.PythonGrid.from_layers(
-        m.costmap.probability, m.costmap.zone < cpgm.ZONE_CODES["fatal"]
+        m.cpgm_map.probability, m.cpgm_map.zone < cpgm.ZONE_CODES["fatal"]
     )
 
     def pure_python(heuristic: str) -> Callable[[], None]:
@@ -239,9 +239,9 @@ def _networkx_contender(m: maps.BenchMap, paths: list[list[int]]) -> tuple[list[
     if m.size > NETWORKX_MAX_SIZE:
         return [], math.nan
     t0 = time.perf_counter()
-    graph = _networkx_graph(m.costmap)
+    graph = _networkx_graph(m.cpgm_map)
     build_s = time.perf_counter() - t0
-    width = m.costmap.shape[1]
+    width = m.cpgm_map.shape[1]
     heuristic_fn = _octile_cells(width, m.goal)
     source = m.start[0] * width + m.start[1]
     target = m.goal[0] * width + m.goal[1]
@@ -261,7 +261,7 @@ def _measure(m: maps.BenchMap, config: Config) -> _MapRun:
     results: dict[str, cpgm.PlanResult] = {}
     kernel_ms: dict[str, list[float]] = {"octile": [], "euclidean": []}
     contenders = _cpgm_contenders(m, results, kernel_ms)
-    weights = pyastar2d_weights(m.costmap)
+    weights = pyastar2d_weights(m.cpgm_map)
     py_paths: list[npt.NDArray[np.int32]] = []
 
     def pyastar() -> None:
@@ -304,7 +304,7 @@ def _pyastar2d_facts(m: maps.BenchMap, run: _MapRun) -> _PyAstar2d:
     pops, distinct, _pushes, replica_path = pyastar2d_counts(run.weights, m.start, m.goal)
     path = run.pyastar2d_path
     same = replica_path.shape == path.shape and bool(np.array_equal(replica_path, path))
-    cost, cuts = recost(m.costmap, path)
+    cost, cuts = recost(m.cpgm_map, path)
     return _PyAstar2d(pops, distinct, cost, cuts, same)
 
 
@@ -388,9 +388,9 @@ def _python_rows(m: maps.BenchMap, run: _MapRun) -> tuple[list[Row], bool]:
 def _networkx_rows(m: maps.BenchMap, run: _MapRun) -> tuple[list[Row], bool]:
     if run.networkx_path is None:
         return [], True
-    width = m.costmap.shape[1]
+    width = m.cpgm_map.shape[1]
     cells = np.array([divmod(v, width) for v in run.networkx_path], dtype=np.int64)
-    cost, cuts = recost(m.costmap, cells)
+    cost, cuts = recost(m.cpgm_map, cells)
     name = "networkx octile"
     row, same = _optimal_row(m, run, name, name, "not reported", cost, feasible=cuts == 0)
     return [row], same

@@ -265,7 +265,7 @@ def _contenders(
     searched.update({PLAN: [], HANDLER: [], HTTP: [], ZENOH: []})
 
     def in_process() -> None:
-        result = cpgm.plan(m.costmap, m.start, m.goal, planner, workspace=workspace)
+        result = cpgm.plan(m.cpgm_map, m.start, m.goal, planner, workspace=workspace)
         costs[PLAN] = result.metrics.cost
         searched[PLAN].append(json.dumps({"search_ms": result.metrics.search_ms}).encode())
 
@@ -553,7 +553,7 @@ def _throughput(
 
 def _writer(section: Section, m: maps.BenchMap, calls: int) -> None:
     """The answer's path written by the compiled writer against a dict per pose (before)."""
-    result = cpgm.plan(m.costmap, m.start, m.goal, cpgm.PlannerParams(gamma=1.0))
+    result = cpgm.plan(m.cpgm_map, m.start, m.goal, cpgm.PlannerParams(gamma=1.0))
     smoothed = result.smoothed.poses if result.smoothed is not None else np.zeros((0, 3))
 
     def dicts(poses: npt.NDArray[np.float64]) -> list[dict[str, float]]:

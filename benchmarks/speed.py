@@ -61,7 +61,7 @@ class _Plans:
     """Plans on one CPGM, with the parameters they are made with."""
 
     name: str
-    costmap: cpgm.Cpgm
+    cpgm_map: cpgm.Cpgm
     plans: tuple[Plan, ...]
     params: cpgm.PlannerParams
     child: str
@@ -75,10 +75,10 @@ def _workloads(config: Config) -> list[_Plans]:
     warehouse = scenes.nav2_warehouse(count)
     octile = cpgm.PlannerParams(heuristic=cpgm.Heuristic.OCTILE, timeout_ms=None)
     return [
-        _Plans(rects.name, rects.costmap, ((rects.start, rects.goal),), octile, f"rects {size}"),
+        _Plans(rects.name, rects.cpgm_map, ((rects.start, rects.goal),), octile, f"rects {size}"),
         _Plans(
             f"{warehouse.name} ({count} plans)",
-            warehouse.costmap,
+            warehouse.cpgm_map,
             warehouse.plans,
             cpgm.PlannerParams(timeout_ms=None),
             f"warehouse {count}",
@@ -116,7 +116,7 @@ def _today_pass(
     def call() -> None:
         total = 0.0
         for start, goal in work.plans:
-            found = cpgm.plan(work.costmap, start, goal, params, workspace=workspace)
+            found = cpgm.plan(work.cpgm_map, start, goal, params, workspace=workspace)
             out[(start, goal)] = (found.metrics.cost, found.metrics.expanded)
             total += found.metrics.search_ms / 1e3
         kernel_s.append(total)
@@ -135,8 +135,8 @@ def _round_one(config: Config, section: Section, workloads: list[_Plans]) -> Non
     for work in workloads:
         # Round 1 had euclidean and octile only: both run octile here.
         params = cpgm.PlannerParams(heuristic=cpgm.Heuristic.OCTILE, timeout_ms=None)
-        costs = round1_costs(work.costmap)
-        width = work.costmap.shape[1] + 2
+        costs = round1_costs(work.cpgm_map)
+        width = work.cpgm_map.shape[1] + 2
         old_ws, new_ws = Round1Workspace(costs.size), cpgm.SearchWorkspace()
         old: dict[Plan, tuple[float, int]] = {}
         new: dict[Plan, tuple[float, int]] = {}
@@ -184,15 +184,15 @@ from benchmarks import maps, scenes
 contender, kind, value, repeats = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 if kind == "rects":
     m = maps.bench_map("rects20", value)
-    costmap, plans = m.costmap, [(m.start, m.goal)]
+    cpgm_map, plans = m.cpgm_map, [(m.start, m.goal)]
     params = cpgm.PlannerParams(heuristic=cpgm.Heuristic.OCTILE, timeout_ms=None)
 else:
     w = scenes.nav2_warehouse(value)
-    costmap, plans = w.costmap, list(w.plans)
+    cpgm_map, plans = w.cpgm_map, list(w.plans)
     params = cpgm.PlannerParams(timeout_ms=None)
 if contender == "pyastar2d":
     import pyastar2d
-    weights = maps.pyastar2d_weights(costmap, params.mu1, params.mu2)
+    weights = maps.pyastar2d_weights(cpgm_map, params.mu1, params.mu2)
     def once():
         for start, goal in plans:
             pyastar2d.astar_path(weights, start, goal, allow_diagonal=True)
@@ -200,7 +200,7 @@ else:
     workspace = cpgm.SearchWorkspace()
     def once():
         for start, goal in plans:
-            cpgm.plan(costmap, start, goal, params, workspace=workspace)
+            cpgm.plan(cpgm_map, start, goal, params, workspace=workspace)
 once()
 times = []
 for _ in range(repeats):
@@ -261,9 +261,9 @@ def _no_workspace(config: Config, section: Section, work: _Plans) -> None:
     workspace = cpgm.SearchWorkspace()
     samples = interleave(
         [
-            Contender("workspace", lambda: cpgm.plan(work.costmap, start, goal, params,
+            Contender("workspace", lambda: cpgm.plan(work.cpgm_map, start, goal, params,
                                                      workspace=workspace)),
-            Contender("none", lambda: cpgm.plan(work.costmap, start, goal, params)),
+            Contender("none", lambda: cpgm.plan(work.cpgm_map, start, goal, params)),
         ],
         config.repeats * 2, config.warmup,
     )  # fmt: skip
@@ -280,17 +280,17 @@ def _no_workspace(config: Config, section: Section, work: _Plans) -> None:
 
 
 # ----------------------------------------------------------------- short plans
-def _short_plan(costmap: cpgm.Cpgm) -> Plan:
-    """A plan of about :data:`SHORT_CELLS` cells from the middle of ``costmap``."""
-    height, width = costmap.shape
+def _short_plan(cpgm_map: cpgm.Cpgm) -> Plan:
+    """A plan of about :data:`SHORT_CELLS` cells from the middle of ``cpgm_map``."""
+    height, width = cpgm_map.shape
     start = (height // 2, width // 2)
-    start = costmap.nearest_passable(start) or start
+    start = cpgm_map.nearest_passable(start) or start
     for d in range(SHORT_CELLS - 12, 3 * SHORT_CELLS):
         goal = (min(start[0] + d, height - 1), min(start[1] + d // 3, width - 1))
-        if costmap.zone[goal] >= cpgm.Zone.FATAL:
+        if cpgm_map.zone[goal] >= cpgm.Zone.FATAL:
             continue
         try:
-            nodes = cpgm.plan(costmap, start, goal).metrics.nodes
+            nodes = cpgm.plan(cpgm_map, start, goal).metrics.nodes
         except cpgm.PlanningError:
             continue
         if nodes >= SHORT_CELLS:
@@ -300,21 +300,21 @@ def _short_plan(costmap: cpgm.Cpgm) -> Plan:
 
 def _short_plans(config: Config, section: Section) -> None:
     m = maps.bench_map("noise10", 1000 if 1000 in config.sizes else max(config.sizes))
-    start, goal = _short_plan(m.costmap)
+    start, goal = _short_plan(m.cpgm_map)
     params = cpgm.PlannerParams()
     calls = 50 if config.quick else 400
 
     def batch() -> None:
         for _ in range(calls):
-            cpgm.plan(m.costmap, start, goal, params)
+            cpgm.plan(m.cpgm_map, start, goal, params)
 
     samples = interleave([Contender("batch", batch)], config.repeats, config.warmup)
     per_call = stat([s / calls for s in samples["batch"]])
-    result = cpgm.plan(m.costmap, start, goal, params)
+    result = cpgm.plan(m.cpgm_map, start, goal, params)
     window_s = 0.3 if config.quick else 1.0
 
     def make_plan() -> Callable[[], object]:
-        return lambda: cpgm.plan(m.costmap, start, goal, params)
+        return lambda: cpgm.plan(m.cpgm_map, start, goal, params)
 
     def make_spin() -> Callable[[], object]:
         return spin
@@ -361,7 +361,7 @@ def _goal_fields(config: Config, section: Section, work: _Plans) -> None:
     fields = {}
     for _start, goal in work.plans:
         if goal not in fields:
-            fields[goal] = cpgm.build_goal_field(work.costmap, goal, params)
+            fields[goal] = cpgm.build_goal_field(work.cpgm_map, goal, params)
     workspace = cpgm.SearchWorkspace()
     searched: dict[Plan, list[cpgm.PlanResult]] = {p: [] for p in work.plans}
     followed: dict[Plan, list[cpgm.PlanResult]] = {p: [] for p in work.plans}
@@ -371,7 +371,7 @@ def _goal_fields(config: Config, section: Section, work: _Plans) -> None:
             for (start, goal), results in plans.items():
                 extra: dict[str, Any] = {"goal_fields": [fields[goal]]} if use_field else {}
                 results.append(
-                    cpgm.plan(work.costmap, start, goal, params, workspace=workspace, **extra)
+                    cpgm.plan(work.cpgm_map, start, goal, params, workspace=workspace, **extra)
                 )
 
         return call

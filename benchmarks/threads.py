@@ -130,7 +130,7 @@ def _gil_held(m: maps.BenchMap, params: cpgm.PlannerParams) -> tuple[float, floa
     totals, kernels = [], []
     for _ in range(50):
         t0 = time.perf_counter()
-        result = cpgm.plan(m.costmap, m.start, m.goal, params, workspace=workspace)
+        result = cpgm.plan(m.cpgm_map, m.start, m.goal, params, workspace=workspace)
         totals.append(time.perf_counter() - t0)
         kernels.append(result.metrics.search_ms / 1e3)
     return stat(totals).median, stat(kernels).median
@@ -159,7 +159,7 @@ def run(config: Config) -> Section:
     def plan_work(params: cpgm.PlannerParams) -> Callable[[], Callable[[], object]]:
         def make() -> Callable[[], object]:
             workspace = cpgm.SearchWorkspace()
-            return lambda: cpgm.plan(m.costmap, m.start, m.goal, params, workspace=workspace)
+            return lambda: cpgm.plan(m.cpgm_map, m.start, m.goal, params, workspace=workspace)
 
         return make
 

@@ -49,8 +49,8 @@ def run(config: Config) -> Section:
     started = time.perf_counter()
     size = 1000 if 1000 in config.sizes else max(config.sizes)
     m = maps.bench_map("noise10", size)
-    costmap = m.costmap
-    layer = costmap.probability
+    cpgm_map = m.cpgm_map
+    layer = cpgm_map.probability
     section = Section(
         "wire",
         "Layers on the wire",
@@ -61,11 +61,11 @@ def run(config: Config) -> Section:
     documents: dict[str, bytes] = {}
 
     def encode(encoding: str) -> None:
-        wire = layers_to_wire(costmap, ["probability"], encoding)  # type: ignore[arg-type]
+        wire = layers_to_wire(cpgm_map, ["probability"], encoding)  # type: ignore[arg-type]
         documents[encoding] = pydantic_core.to_json(wire, inf_nan_mode="null")
 
     def to_model(encoding: str) -> None:
-        layers_to_wire(costmap, ["probability"], encoding)  # type: ignore[arg-type]
+        layers_to_wire(cpgm_map, ["probability"], encoding)  # type: ignore[arg-type]
 
     encode("base64")
     encode("list")

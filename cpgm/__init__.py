@@ -8,8 +8,8 @@ and the robot's size, then plan on it with step cost ``mu1 * length + mu2 * P``.
 >>> occupancy = cpgm.OccupancyMap.from_grid([[0, 0, 0, 0],
 ...                                          [0, 0, 1, 0],
 ...                                          [0, 0, 0, 0]], resolution=0.5)
->>> costmap = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(0.25))
->>> result = cpgm.plan(costmap, (0, 0), (2, 3))
+>>> cpgm_map = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(0.25))
+>>> result = cpgm.plan(cpgm_map, (0, 0), (2, 3))
 >>> result.cells.tolist()
 [[0, 0], [1, 0], [2, 1], [2, 2], [2, 3]]
 
@@ -182,12 +182,12 @@ def warmup() -> None:
     wide = OccupancyMap.from_grid([[0] * 59 + [1], [0] * 60])
     small = OccupancyMap.from_grid([[0, 0, 0], [0, 1, 0], [0, 0, 0]])
     build_cpgm(wide, Robot.circle(30.0), CpgmParams(mode="zoned"))
-    costmap = build_cpgm(small, Robot.circle(0.0))
+    cpgm_map = build_cpgm(small, Robot.circle(0.0))
     for heuristic in Heuristic:  # one search kernel per heuristic and turns tie-break
         for straight in (True, False):
             params = PlannerParams(heuristic=heuristic, landmarks=1, prefer_straight=straight)
-            tables = build_landmarks(costmap, params) if heuristic is Heuristic.LANDMARKS else None
-            plan(costmap, (0, 0), (2, 2), params, landmarks=tables)
+            tables = build_landmarks(cpgm_map, params) if heuristic is Heuristic.LANDMARKS else None
+            plan(cpgm_map, (0, 0), (2, 2), params, landmarks=tables)
     # The options around the search: a blocked goal with a tolerance, a partial path,
     # a start leaving the fatal zone, via points with yaws.
     walled = build_cpgm(small, Robot.circle(1.0))
@@ -195,7 +195,7 @@ def warmup() -> None:
         goal_tolerance_m=1.5, allow_start_in_fatal=True, allow_partial=True, max_expansions=1
     )
     plan(walled, (0, 1), (2, 1), options)
-    plan(costmap, (0, 0), (2, 2), PlannerParams(goal_tolerance_m=1.0), via=[(2, 0)],
+    plan(cpgm_map, (0, 0), (2, 2), PlannerParams(goal_tolerance_m=1.0), via=[(2, 0)],
          goal_yaw=0.5, via_yaws=[None])  # fmt: skip
     for goal, tolerance in (((1, 1), 0.5), ((2, 1), 0.0)):  # blocked: the errors' way out
         with contextlib.suppress(PlanningError):

@@ -242,7 +242,7 @@ class LiveMap:
             built = build_into(version.map, robot, params, layers)
             minima = passable_minima(layers.search)
             buffers = LayerBuffers(*layers, minima)
-            costmap = dataclasses.replace(built, known_minima=_readonly(minima))
+            cpgm_map = dataclasses.replace(built, known_minima=_readonly(minima))
         except BaseException as exc:
             with self._lock:
                 del self._building[(version.version, kind)]
@@ -250,10 +250,10 @@ class LiveMap:
             raise
         with self._lock:
             del self._building[(version.version, kind)]
-            version._cpgms[kind] = costmap
+            version._cpgms[kind] = cpgm_map
             version._arrays.layers[kind] = buffers
-        mine.set_result(costmap)
-        return costmap
+        mine.set_result(cpgm_map)
+        return cpgm_map
 
     # ------------------------------------------------------------------ writers
     def update(

@@ -269,8 +269,8 @@ def render(
     --------
     >>> import cpgm
     >>> occupancy = cpgm.OccupancyMap.from_grid([[0, 0, 0], [0, 1, 0]], resolution=0.5)
-    >>> costmap = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(0.0))
-    >>> png = cpgm.render(costmap, [(0, 0), (1, 2)])
+    >>> cpgm_map = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(0.0))
+    >>> png = cpgm.render(cpgm_map, [(0, 0), (1, 2)])
     >>> png[:8]
     b'\\x89PNG\\r\\n\\x1a\\n'
     """
@@ -358,10 +358,10 @@ def render_image(
     --------
     >>> import cpgm
     >>> occupancy = cpgm.OccupancyMap.from_grid([[0, 0, 0], [0, 1, 0]])
-    >>> costmap = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(0.0))
-    >>> cpgm.render_image(costmap, legend=False).size  # (width, height), 20 px per cell
+    >>> cpgm_map = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(0.0))
+    >>> cpgm.render_image(cpgm_map, legend=False).size  # (width, height), 20 px per cell
     (60, 40)
-    >>> cpgm.render_image(costmap, legend=False, scale=1).getpixel((1, 0))  # cell [1, 1]
+    >>> cpgm.render_image(cpgm_map, legend=False, scale=1).getpixel((1, 0))  # cell [1, 1]
     (0, 0, 0)
     """
     from PIL import Image  # noqa: PLC0415 - keeps Pillow out of `import cpgm`

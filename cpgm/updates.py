@@ -13,10 +13,10 @@ layer, including the padded search costs and the per-block minima behind
 
 >>> import cpgm
 >>> m = cpgm.OccupancyMap.from_grid([[0] * 6] * 3)
->>> costmap = cpgm.build_cpgm(m, cpgm.Robot.circle(1.0))
+>>> cpgm_map = cpgm.build_cpgm(m, cpgm.Robot.circle(1.0))
 >>> change = cpgm.apply_patches(m, [cpgm.CellPatch(0, 0, 1, 1, [100])])
->>> updated = cpgm.update_cpgm(costmap, change).cpgm
->>> bool((updated.zone == cpgm.build_cpgm(change.map, costmap.robot, costmap.params).zone).all())
+>>> updated = cpgm.update_cpgm(cpgm_map, change).cpgm
+>>> bool((updated.zone == cpgm.build_cpgm(change.map, cpgm_map.robot, cpgm_map.params).zone).all())
 True
 """
 
@@ -66,13 +66,13 @@ class LayerBuffers:
     minima: npt.NDArray[np.float32]
 
     @classmethod
-    def copy_of(cls, costmap: Cpgm) -> LayerBuffers:
+    def copy_of(cls, cpgm_map: Cpgm) -> LayerBuffers:
         return cls(
-            costmap.zone.copy(),
-            costmap.probability.copy(),
-            costmap.distance_m.copy(),
-            costmap.search_costs.copy(),
-            costmap.passable_minima.copy(),
+            cpgm_map.zone.copy(),
+            cpgm_map.probability.copy(),
+            cpgm_map.distance_m.copy(),
+            cpgm_map.search_costs.copy(),
+            cpgm_map.passable_minima.copy(),
         )
 
     def copy_boxes(self, source: Cpgm, boxes: Sequence[Box]) -> None:
@@ -131,8 +131,8 @@ class _Shape(NamedTuple):
     resolution: float
 
 
-def _rule_and_lut(costmap: Cpgm) -> tuple[int, layers_kernel.ZoneRule, layers_kernel.Lut]:
-    return _plan(costmap.shape, costmap.map.resolution, costmap.robot, costmap.params)
+def _rule_and_lut(cpgm_map: Cpgm) -> tuple[int, layers_kernel.ZoneRule, layers_kernel.Lut]:
+    return _plan(cpgm_map.shape, cpgm_map.map.resolution, cpgm_map.robot, cpgm_map.params)
 
 
 def _grown(box: Box, by: int, shape: tuple[int, int]) -> Box:
@@ -179,30 +179,30 @@ def _merged(boxes: Sequence[Box], by: int, shape: tuple[int, int]) -> list[Box]:
 
 
 def update_cpgm(
-    costmap: Cpgm,
+    cpgm_map: Cpgm,
     change: MapChange,
     *,
     into: LayerBuffers | None = None,
     envelope_from: int = layers_kernel.MEASURED,
 ) -> CpgmUpdate:
-    """The CPGM of ``change.map``, computed from ``costmap`` (the CPGM of ``change.parent``).
+    """The CPGM of ``change.map``, computed from ``cpgm_map`` (the CPGM of ``change.parent``).
 
     Only the cells within the look radius of a cell whose blocked state changed are
     recomputed; every layer equals :func:`cpgm.build_cpgm` of the new map bit for
-    bit. ``into`` holds ``costmap``'s layers, written in place and then owned by the
+    bit. ``into`` holds ``cpgm_map``'s layers, written in place and then owned by the
     new CPGM; ``None`` copies them (O(map) work). ``envelope_from`` chooses the row
     pass as :func:`cpgm._kernels.layers.build_layers` does (tests force each).
     """
-    if costmap.map is not change.parent and costmap.map.map_id != change.parent.map_id:
+    if cpgm_map.map is not change.parent and cpgm_map.map.map_id != change.parent.map_id:
         raise InvalidInput(
             "the change was not made to this CPGM's map",
-            cpgm_map_id=costmap.map.map_id,
+            cpgm_map_id=cpgm_map.map.map_id,
             parent_map_id=change.parent.map_id,
         )
     started = time.perf_counter()
-    buffers = LayerBuffers.copy_of(costmap) if into is None else into
-    window, rule, lut = _rule_and_lut(costmap)
-    shape = costmap.shape
+    buffers = LayerBuffers.copy_of(cpgm_map) if into is None else into
+    window, rule, lut = _rule_and_lut(cpgm_map)
+    shape = cpgm_map.shape
     out = layers_kernel.Layers(buffers.zone, buffers.probability, buffers.distance, buffers.search)
     recomputed = []
     reach = min(window, shape[0] + shape[1])
@@ -221,8 +221,8 @@ def update_cpgm(
 
     updated = Cpgm(
         change.map,
-        costmap.robot,
-        costmap.params,
+        cpgm_map.robot,
+        cpgm_map.params,
         readonly(buffers.probability),  # type: ignore[arg-type]
         readonly(buffers.zone),  # type: ignore[arg-type]
         readonly(buffers.distance),  # type: ignore[arg-type]
@@ -234,13 +234,13 @@ def update_cpgm(
 
 
 def with_obstacles(
-    costmap: Cpgm,
+    cpgm_map: Cpgm,
     obstacles: Sequence[PolygonPatch | CirclePatch],
     max_vertices: int = DEFAULT_MAX_VERTICES,
 ) -> Cpgm:
-    """``costmap`` with ``obstacles`` (their cells occupied) for one plan.
+    """``cpgm_map`` with ``obstacles`` (their cells occupied) for one plan.
 
-    A copy: ``costmap`` and its map are left as they are. Every obstacle's value is
+    A copy: ``cpgm_map`` and its map are left as they are. Every obstacle's value is
     taken as ``"occupied"``; an obstacle wholly outside the map is refused, as a patch is.
     """
     occupied = [
@@ -249,8 +249,8 @@ def with_obstacles(
         else CirclePatch(o.x, o.y, o.radius, "occupied")
         for o in obstacles
     ]
-    change = apply_patches(costmap.map, occupied, max_vertices=max_vertices)
-    return update_cpgm(costmap, change).cpgm
+    change = apply_patches(cpgm_map.map, occupied, max_vertices=max_vertices)
+    return update_cpgm(cpgm_map, change).cpgm
 
 
 def _occupied(obstacles: Sequence[PolygonPatch | CirclePatch]) -> list[Patch]:
@@ -274,11 +274,11 @@ class ObstacleSpace:
 
     >>> import cpgm
     >>> grid = cpgm.OccupancyMap.from_grid([[0] * 5] * 3)
-    >>> costmap = cpgm.build_cpgm(grid, cpgm.Robot.circle(0.0))
+    >>> cpgm_map = cpgm.build_cpgm(grid, cpgm.Robot.circle(0.0))
     >>> space = ObstacleSpace()
-    >>> space.apply(costmap, [cpgm.CirclePatch(2.5, 1.5, 0.5)]).zone.tolist()[1]
+    >>> space.apply(cpgm_map, [cpgm.CirclePatch(2.5, 1.5, 0.5)]).zone.tolist()[1]
     [0, 0, 4, 0, 0]
-    >>> costmap.zone.tolist()[1]
+    >>> cpgm_map.zone.tolist()[1]
     [0, 0, 0, 0, 0]
     """
 
@@ -297,23 +297,23 @@ class ObstacleSpace:
 
     def apply(
         self,
-        costmap: Cpgm,
+        cpgm_map: Cpgm,
         obstacles: Sequence[PolygonPatch | CirclePatch],
         max_vertices: int = DEFAULT_MAX_VERTICES,
     ) -> Cpgm:
         """What :func:`with_obstacles` gives, bit for bit, in this space's arrays."""
-        prepared = rasterise(costmap.map, _occupied(obstacles), max_vertices=max_vertices)
-        if self._base is not costmap or self._grid is None or self._layers is None:
+        prepared = rasterise(cpgm_map.map, _occupied(obstacles), max_vertices=max_vertices)
+        if self._base is not cpgm_map or self._grid is None or self._layers is None:
             self.release()
-            self._grid = GridBuffers.copy_of(costmap.map)
-            self._layers = LayerBuffers.copy_of(costmap)
-            self._base = costmap
+            self._grid = GridBuffers.copy_of(cpgm_map.map)
+            self._layers = LayerBuffers.copy_of(cpgm_map)
+            self._base = cpgm_map
         else:
-            self._grid.copy_boxes(costmap.map, self._written)
-            self._layers.copy_boxes(costmap, self._recomputed)
+            self._grid.copy_boxes(cpgm_map.map, self._written)
+            self._layers.copy_boxes(cpgm_map, self._recomputed)
         self._written, self._recomputed = (), ()
         change = write(prepared, into=self._grid)
-        update = update_cpgm(costmap, change, into=self._layers)
+        update = update_cpgm(cpgm_map, change, into=self._layers)
         self._written, self._recomputed = change.written, update.recomputed
         return update.cpgm
 

@@ -7,8 +7,8 @@ Nav2's ``IsPathValid`` does: a path with gaps between its poses is not checked
 in the gaps (the planner's paths step from cell to neighbouring cell).
 
 >>> import cpgm
->>> costmap = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid([[0, 0, 1, 0]]), cpgm.Robot.circle(0.0))
->>> validity = validate_path(costmap, cells=[(0, 0), (0, 1), (0, 2), (0, 3)])
+>>> cpgm_map = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid([[0, 0, 1, 0]]), cpgm.Robot.circle(0.0))
+>>> validity = validate_path(cpgm_map, cells=[(0, 0), (0, 1), (0, 2), (0, 3)])
 >>> validity.valid, validity.invalid_indices.tolist(), validity.first_invalid
 (False, [2], 2)
 """
@@ -70,7 +70,7 @@ def _points(value: npt.ArrayLike, name: str, columns: tuple[int, ...]) -> npt.ND
 
 
 def validate_path(
-    costmap: Cpgm,
+    cpgm_map: Cpgm,
     *,
     cells: npt.ArrayLike | None = None,
     poses: npt.ArrayLike | None = None,
@@ -80,7 +80,7 @@ def validate_path(
 
     Parameters
     ----------
-    costmap
+    cpgm_map
         The CPGM to check against.
     cells, poses
         Exactly one of them: the path's cells, or its world poses (the yaw is not
@@ -109,13 +109,13 @@ def validate_path(
     else:
         assert poses is not None
         xy = _points(poses, "poses", (2, 3))
-        rc = costmap.map.world_to_cells(xy[:, :2])
-    height, width = costmap.shape
+        rc = cpgm_map.map.world_to_cells(xy[:, :2])
+    height, width = cpgm_map.shape
     rows, cols = rc[:, 0], rc[:, 1]
     inside = (rows >= 0) & (rows < height) & (cols >= 0) & (cols < width)
     safe_rows, safe_cols = np.where(inside, rows, 0), np.where(inside, cols, 0)
-    zone = costmap.zone[safe_rows, safe_cols]
-    probability = np.where(inside, costmap.probability[safe_rows, safe_cols], 1.0)
+    zone = cpgm_map.zone[safe_rows, safe_cols]
+    probability = np.where(inside, cpgm_map.probability[safe_rows, safe_cols], 1.0)
     invalid = ~inside | (zone >= Zone.FATAL)
     if max_probability is not None:
         # In the layer's precision: a cell of P = 0.3 passes max_probability = 0.3.

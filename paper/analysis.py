@@ -15,9 +15,9 @@ them against scipy's.
 
 >>> import numpy as np, cpgm
 >>> grid = np.zeros((3, 3), np.int8); grid[1, 1] = 1
->>> costmap = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid(grid, resolution=1.0),
+>>> cpgm_map = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid(grid, resolution=1.0),
 ...     cpgm.Robot(0.5, 0.5 * 2 ** 0.5), cpgm.CpgmParams(mode="zoned"))
->>> fewest_danger(costmap, (0, 0), (2, 2), corner_cutting=False)  # past two of its sides
+>>> fewest_danger(cpgm_map, (0, 0), (2, 2), corner_cutting=False)  # past two of its sides
 2
 """
 
@@ -109,15 +109,15 @@ def _dijkstra(
 
 
 def cost_to_come(
-    costmap: cpgm.Cpgm, start: Cell, mu1: float, mu2: float, corner_cutting: bool
+    cpgm_map: cpgm.Cpgm, start: Cell, mu1: float, mu2: float, corner_cutting: bool
 ) -> npt.NDArray[np.float64]:
     """``g*``: the least cost of formula 6 from ``start`` to every cell (inf: unreachable)."""
-    enter = mu2 * costmap.probability.astype(np.float64)
-    return _dijkstra(costmap.blocked, enter, start, mu1, corner_cutting)
+    enter = mu2 * cpgm_map.probability.astype(np.float64)
+    return _dijkstra(cpgm_map.blocked, enter, start, mu1, corner_cutting)
 
 
 def must_expand(
-    costmap: cpgm.Cpgm,
+    cpgm_map: cpgm.Cpgm,
     start: Cell,
     goal: Cell,
     mu1: float,
@@ -131,7 +131,7 @@ def must_expand(
     With a consistent heuristic (``gamma <= mu1`` here) A* expands every cell of the
     first count before it stops, in any order of ties, and none outside the second.
     """
-    g = cost_to_come(costmap, start, mu1, mu2, corner_cutting)
+    g = cost_to_come(cpgm_map, start, mu1, mu2, corner_cutting)
     rows, cols = np.indices(g.shape)
     h = gamma * np.hypot(rows - goal[0], cols - goal[1])
     f = g + h
@@ -142,11 +142,11 @@ def must_expand(
     return int(np.sum(f < best - slack)), int(np.sum(f <= best + slack))
 
 
-def fewest_danger(costmap: cpgm.Cpgm, start: Cell, goal: Cell, corner_cutting: bool) -> int:
+def fewest_danger(cpgm_map: cpgm.Cpgm, start: Cell, goal: Cell, corner_cutting: bool) -> int:
     """The fewest cells in zone danger any path from ``start`` to ``goal`` has, both
     ends included; -1 when the goal cannot be reached."""
-    danger = (costmap.zone == Zone.DANGER).astype(np.float64)
-    best = _dijkstra(costmap.blocked, danger, start, 0.0, corner_cutting, float(danger[start]))
+    danger = (cpgm_map.zone == Zone.DANGER).astype(np.float64)
+    best = _dijkstra(cpgm_map.blocked, danger, start, 0.0, corner_cutting, float(danger[start]))
     return -1 if not math.isfinite(best[goal]) else round(float(best[goal]))
 
 

@@ -600,7 +600,7 @@ class FigurePlan:
     """
 
     name: str
-    costmap: cpgm.Cpgm
+    cpgm_map: cpgm.Cpgm
     result: cpgm.PlanResult | None
     planner: str
     corner_cutting: bool
@@ -702,7 +702,7 @@ def occupancy_of(protocol: Protocol, ratio: int, index: int) -> cpgm.OccupancyMa
 
 
 def _figure_path(plan: FigurePlan, earlier: Sequence[FigurePlan]) -> FigurePath:
-    counts = plan.costmap.zone_counts()
+    counts = plan.cpgm_map.zone_counts()
     zone_cells = {name: counts[name] for name in ("obstacle", "fatal", "danger", "caution", "safe")}
     result = plan.result
     metrics = result.metrics if result is not None else None
@@ -713,19 +713,19 @@ def _figure_path(plan: FigurePlan, earlier: Sequence[FigurePlan]) -> FigurePath:
                 other.name
                 for other in earlier
                 if other.result is not None
-                and other.costmap is plan.costmap
+                and other.cpgm_map is plan.cpgm_map
                 and np.array_equal(other.result.cells, result.cells)
             ),
             None,
         )
-    obstacles = plan.costmap.map.blocked
-    resolution = plan.costmap.map.resolution
+    obstacles = plan.cpgm_map.map.blocked
+    resolution = plan.cpgm_map.map.resolution
     return FigurePath(
         name=plan.name,
         planner=plan.planner,
         corner_cutting=plan.corner_cutting,
         state=plan.state,
-        robot_rw_cells=round(plan.costmap.robot.circumscribed_radius / resolution, DIGITS),
+        robot_rw_cells=round(plan.cpgm_map.robot.circumscribed_radius / resolution, DIGITS),
         layer=plan.layer,
         length_cm=None if metrics is None else round(metrics.length_m * 100.0, DIGITS),
         dangerous_nodes=None if metrics is None else metrics.dangerous_nodes,

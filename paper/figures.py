@@ -8,9 +8,9 @@ obstacle's corner marked. Row 0 is at the bottom, as in ``cpgm.render``.
 
 >>> import numpy as np, cpgm
 >>> grid = np.zeros((3, 3), np.int8); grid[1, 1] = 1
->>> costmap = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid(grid, resolution=1.0),
+>>> cpgm_map = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid(grid, resolution=1.0),
 ...     cpgm.Robot(0.5, 0.5 * 2 ** 0.5), cpgm.CpgmParams(mode="zoned"))
->>> legend_entries(costmap, None, "zone")
+>>> legend_entries(cpgm_map, None, "zone")
 ['obstacle', 'danger', 'caution']
 """
 
@@ -84,40 +84,40 @@ _ZONE_KEYS: dict[int, str] = {
 _LEGEND_ORDER = ("obstacle", "fatal", "danger", "caution", "safe", "free")
 
 
-def _cell_keys(costmap: cpgm.Cpgm, layer: str) -> npt.NDArray[np.str_]:
+def _cell_keys(cpgm_map: cpgm.Cpgm, layer: str) -> npt.NDArray[np.str_]:
     """The colour key of every cell: its zone, or obstacle / free."""
     if layer == "occupancy":
-        return np.where(costmap.map.blocked, "obstacle", "free")
+        return np.where(cpgm_map.map.blocked, "obstacle", "free")
     if layer != "zone":
         raise ValueError(f"layer must be 'zone' or 'occupancy', not {layer!r}")
     lookup = np.array([_ZONE_KEYS[code] for code in range(len(_ZONE_KEYS))])
-    return lookup[costmap.zone]
+    return lookup[cpgm_map.zone]
 
 
 def legend_entries(
-    costmap: cpgm.Cpgm,
+    cpgm_map: cpgm.Cpgm,
     path: npt.NDArray[np.int64] | None,
     layer: str,
     endpoints: Sequence[tuple[int, int]] = (),
 ) -> list[str]:
     """What the picture holds, in legend order: the kinds of cell present, then the path,
     its steps past a corner when there are any, and the start and goal markers."""
-    present = set(np.unique(_cell_keys(costmap, layer)).tolist())
+    present = set(np.unique(_cell_keys(cpgm_map, layer)).tolist())
     entries = [key for key in _LEGEND_ORDER if key in present]
     if path is not None:
         entries.append("path")
-        if analysis.corner_cuts(costmap.map.blocked, path):
+        if analysis.corner_cuts(cpgm_map.map.blocked, path):
             entries.append("corner")
     if path is not None or endpoints:
         entries += ["start", "goal"]
     return entries
 
 
-def _label(key: str, costmap: cpgm.Cpgm) -> str:
+def _label(key: str, cpgm_map: cpgm.Cpgm) -> str:
     """The legend's text; a zone's probability with it in the zoned mode."""
     zones = ("danger", "caution", "safe")
-    if key in zones and costmap.params.mode == "zoned":
-        return f"{LABELS[key]} (P {costmap.params.zone_values[zones.index(key)]:g})"
+    if key in zones and cpgm_map.params.mode == "zoned":
+        return f"{LABELS[key]} (P {cpgm_map.params.zone_values[zones.index(key)]:g})"
     return LABELS[key]
 
 
@@ -127,7 +127,7 @@ def _centre(cell: Sequence[int], height: int, scale: int) -> tuple[float, float]
 
 
 def draw(
-    costmap: cpgm.Cpgm,
+    cpgm_map: cpgm.Cpgm,
     path: npt.NDArray[np.int64] | None = None,
     layer: str = "zone",
     scale: int = SCALE_PX,
@@ -137,7 +137,7 @@ def draw(
 
     ``endpoints`` (start, goal) are marked when no path is given.
     """
-    keys = _cell_keys(costmap, layer)
+    keys = _cell_keys(cpgm_map, layer)
     height, width = keys.shape
     rgb = np.zeros((height, width, 3), np.uint8)
     for key, colour in COLOURS.items():
@@ -147,7 +147,7 @@ def draw(
     area = np.pad(area, ((0, 1), (0, 1), (0, 0)))
     area[::scale, :, :] = LINE_COLOUR
     area[:, ::scale, :] = LINE_COLOUR
-    entries = legend_entries(costmap, path, layer, endpoints)
+    entries = legend_entries(cpgm_map, path, layer, endpoints)
     columns = 2
     legend_rows = (len(entries) + columns - 1) // columns
     size = (width * scale + 1 + 2 * MARGIN_PX, height * scale + 1 + 2 * MARGIN_PX)
@@ -162,7 +162,7 @@ def draw(
         points = [_centre(cell, height, scale) for cell in cells]
         if len(points) > 1:
             pen.line(points, fill=COLOURS["path"], width=line)
-        blocked = costmap.map.blocked
+        blocked = cpgm_map.map.blocked
         for (r0, c0), (r1, c1), a, b in zip(cells, cells[1:], points, points[1:], strict=False):
             if r0 != r1 and c0 != c1 and (blocked[r0, c1] or blocked[r1, c0]):
                 pen.line([a, b], fill=COLOURS["corner"], width=line)
@@ -184,7 +184,7 @@ def draw(
             pen.line([(x, y + 7), (x + 10, y + 7)], fill=COLOURS[key], width=line)
         else:
             pen.rectangle(swatch, fill=COLOURS[key], outline=LINE_COLOUR)
-        pen.text((x + 14, y + 1), _label(key, costmap), fill=(0, 0, 0), font=font)
+        pen.text((x + 14, y + 1), _label(key, cpgm_map), fill=(0, 0, 0), font=font)
     return image
 
 
@@ -198,7 +198,7 @@ def write_figures(
     for plan in plans:
         # The cells alone, not the PlanResult: the paper's figures have no smoothed path.
         path = None if plan.result is None else plan.result.cells
-        image = draw(plan.costmap, path, plan.layer, endpoints=endpoints)
+        image = draw(plan.cpgm_map, path, plan.layer, endpoints=endpoints)
         target = directory / f"{plan.name}.png"
         image.save(target, format="PNG", optimize=True)
         written.append(target)

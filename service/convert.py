@@ -246,7 +246,7 @@ def goal_cell_from_wire(
 
 
 def plan_from_wire(
-    costmap: cpgm.Cpgm,
+    cpgm_map: cpgm.Cpgm,
     task: models.PlanRequest | models.Task,
     params: cpgm.PlannerParams,
     workspace: cpgm.SearchWorkspace,
@@ -254,9 +254,9 @@ def plan_from_wire(
     goal_fields: Sequence[cpgm.GoalField] = (),
 ) -> cpgm.PlanResult:
     """The core's plan of a request's (or a batch task's) start, via points and goal."""
-    occupancy = costmap.map
+    occupancy = cpgm_map.map
     return cpgm.plan(
-        costmap,
+        cpgm_map,
         cell_from_wire(task.start, occupancy, "start"),
         cell_from_wire(task.goal, occupancy, "goal"),
         params,
@@ -291,12 +291,12 @@ def _b64encode(array: npt.NDArray[np.generic]) -> str:
 
 
 def layers_to_wire(
-    costmap: cpgm.Cpgm, names: Iterable[models.LayerName], encoding: Literal["base64", "list"]
+    cpgm_map: cpgm.Cpgm, names: Iterable[models.LayerName], encoding: Literal["base64", "list"]
 ) -> dict[models.LayerName, models.Layer]:
     """The requested layers; in ``list`` encoding an infinite distance is null."""
     layers: dict[models.LayerName, models.Layer] = {}
     for name in dict.fromkeys(names):
-        array: npt.NDArray[np.generic] = _LAYER_ARRAYS[name](costmap)
+        array: npt.NDArray[np.generic] = _LAYER_ARRAYS[name](cpgm_map)
         if encoding == "base64":
             little_endian = array.astype(array.dtype.newbyteorder("<"), copy=False)
             layers[name] = {
@@ -399,7 +399,7 @@ def path_to_wire(result: cpgm.PlanResult, occupancy: cpgm.OccupancyMap) -> model
 
 
 def plan_to_wire(
-    costmap: cpgm.Cpgm,
+    cpgm_map: cpgm.Cpgm,
     request: models.PlanRequest,
     result: cpgm.PlanResult,
     cache: models.CacheReport,
@@ -407,23 +407,23 @@ def plan_to_wire(
 ) -> models.PlanResponse:
     """The answer to ``POST /plan`` (and the CLI's ``--format json``)."""
     answer: models.PlanResponse = {
-        "map_id": costmap.map.map_id,
-        "cpgm_id": costmap.cpgm_id,
+        "map_id": cpgm_map.map.map_id,
+        "cpgm_id": cpgm_map.cpgm_id,
         "cache": cache,
-        "path": path_to_wire(result, costmap.map),
+        "path": path_to_wire(result, cpgm_map.map),
         "metrics": metrics_to_wire(result.metrics, build_ms),
-        "layers": layers_to_wire(costmap, request.layers, request.layer_encoding),
+        "layers": layers_to_wire(cpgm_map, request.layers, request.layer_encoding),
     }
     if request.ros_path is not None:
         answer["ros_path"] = ros_path_to_wire(result.poses, request.ros_path.frame_id)
-    render = render_to_wire(costmap, request.render, result)
+    render = render_to_wire(cpgm_map, request.render, result)
     if render is not None:
         answer["render"] = render
     return answer
 
 
 def maps_to_wire(
-    costmap: cpgm.Cpgm,
+    cpgm_map: cpgm.Cpgm,
     request: models.MapsRequest,
     cache: models.CacheReport,
     build_ms: float,
@@ -432,36 +432,36 @@ def maps_to_wire(
 ) -> models.MapsResponse:
     """The answer to ``POST /maps`` (and the CLI's ``render --format json``)."""
     answer: models.MapsResponse = {
-        "map_id": costmap.map.map_id,
-        "cpgm_id": costmap.cpgm_id,
+        "map_id": cpgm_map.map.map_id,
+        "cpgm_id": cpgm_map.cpgm_id,
         "cache": cache,
-        "width": costmap.map.width,
-        "height": costmap.map.height,
-        "zone_counts": zone_counts_to_wire(costmap),
+        "width": cpgm_map.map.width,
+        "height": cpgm_map.map.height,
+        "zone_counts": zone_counts_to_wire(cpgm_map),
         "build_ms": build_ms,
-        "layers": layers_to_wire(costmap, request.layers, request.layer_encoding),
+        "layers": layers_to_wire(cpgm_map, request.layers, request.layer_encoding),
     }
     if landmarks is not None:
         answer["landmarks"] = landmarks_to_wire(landmarks)
     if request.goal_fields:
         answer["goal_fields"] = [goal_field_to_wire(f, cache) for f, cache in goal_fields]
-    render = render_to_wire(costmap, request.render)
+    render = render_to_wire(cpgm_map, request.render)
     if render is not None:
         answer["render"] = render
     return answer
 
 
 def render_to_wire(
-    costmap: cpgm.Cpgm, spec: models.RenderSpec | bool, path: cpgm.PlanResult | None = None
+    cpgm_map: cpgm.Cpgm, spec: models.RenderSpec | bool, path: cpgm.PlanResult | None = None
 ) -> models.RenderedImage | None:
     """The PNG a request asked for in ``render`` (``None`` when it did not)."""
     if spec is False:
         return None
     options = models.RenderSpec() if spec is True else spec
-    scale = cpgm.fit_scale(costmap.shape, options.max_size_px)
+    scale = cpgm.fit_scale(cpgm_map.shape, options.max_size_px)
     limit = work.output_bytes()
     png = cpgm.render(
-        costmap,
+        cpgm_map,
         path,
         layer=options.layer,
         legend=options.legend,
@@ -529,8 +529,8 @@ def goal_field_to_wire(field: cpgm.GoalField, cache: models.CachePart) -> models
     }
 
 
-def zone_counts_to_wire(costmap: cpgm.Cpgm) -> models.ZoneCounts:
-    counts = costmap.zone_counts()
+def zone_counts_to_wire(cpgm_map: cpgm.Cpgm) -> models.ZoneCounts:
+    counts = cpgm_map.zone_counts()
     return {
         "safe": counts["safe"],
         "caution": counts["caution"],
@@ -548,13 +548,13 @@ def map_listing_to_wire(occupancy: cpgm.OccupancyMap, cpgms: list[cpgm.Cpgm]) ->
         "resolution": occupancy.resolution,
         "cpgms": [
             {
-                "cpgm_id": costmap.cpgm_id,
-                "inscribed_radius": costmap.robot.inscribed_radius,
-                "circumscribed_radius": costmap.robot.circumscribed_radius,
-                "mode": costmap.params.mode,
+                "cpgm_id": cpgm_map.cpgm_id,
+                "inscribed_radius": cpgm_map.robot.inscribed_radius,
+                "circumscribed_radius": cpgm_map.robot.circumscribed_radius,
+                "mode": cpgm_map.params.mode,
             }
-            for costmap in cpgms
-            if costmap.map.map_id == occupancy.map_id
+            for cpgm_map in cpgms
+            if cpgm_map.map.map_id == occupancy.map_id
         ],
     }
 
@@ -665,11 +665,11 @@ def update_to_wire(name: str, update: cpgm.LiveUpdate, durable: bool) -> models.
     }
 
 
-def validity_to_wire(costmap: cpgm.Cpgm, validity: cpgm.PathValidity) -> models.ValidateResponse:
+def validity_to_wire(cpgm_map: cpgm.Cpgm, validity: cpgm.PathValidity) -> models.ValidateResponse:
     """The answer to ``POST /paths/validate`` (``map_name``/``map_version`` added by name)."""
     return {
-        "map_id": costmap.map.map_id,
-        "cpgm_id": costmap.cpgm_id,
+        "map_id": cpgm_map.map.map_id,
+        "cpgm_id": cpgm_map.cpgm_id,
         "valid": validity.valid,
         "invalid_indices": validity.invalid_indices.tolist(),
         "first_invalid_index": validity.first_invalid,
@@ -677,15 +677,15 @@ def validity_to_wire(costmap: cpgm.Cpgm, validity: cpgm.PathValidity) -> models.
     }
 
 
-def validate_from_wire(costmap: cpgm.Cpgm, request: models.ValidateRequest) -> cpgm.PathValidity:
+def validate_from_wire(cpgm_map: cpgm.Cpgm, request: models.ValidateRequest) -> cpgm.PathValidity:
     """:func:`cpgm.validate_path` of a request's path."""
     path = request.path
     if isinstance(path, models.PathCells):
         return cpgm.validate_path(
-            costmap, cells=path.cells, max_probability=request.max_probability
+            cpgm_map, cells=path.cells, max_probability=request.max_probability
         )
     poses = np.array([(pose.x, pose.y) for pose in path.poses], np.float64)
-    return cpgm.validate_path(costmap, poses=poses, max_probability=request.max_probability)
+    return cpgm.validate_path(cpgm_map, poses=poses, max_probability=request.max_probability)
 
 
 def named_info_to_wire(

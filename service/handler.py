@@ -306,16 +306,16 @@ class PlanningService:
         self._check_via(request)
         planner = convert.planner_params_from_wire(request.planner, self.settings.max_timeout_ms)
         obstacles = self._obstacles(request, planner)
-        with self._resolved(request, body, trace) as (costmap, named):
-            landmarks = self._landmarks(costmap, planner, trace, call.cancel)
+        with self._resolved(request, body, trace) as (cpgm_map, named):
+            landmarks = self._landmarks(cpgm_map, planner, trace, call.cancel)
             # Obstacles make a CPGM of this plan only, in this thread's space.
             planned_on = (
-                self._obstacle_space().apply(costmap, obstacles, self.settings.max_polygon_points)
+                self._obstacle_space().apply(cpgm_map, obstacles, self.settings.max_polygon_points)
                 if obstacles
-                else costmap
+                else cpgm_map
             )
             # A goal field holds the costs of the CPGM it was built on: not with obstacles.
-            field_key = None if obstacles else self._field_key(costmap, request, planner)
+            field_key = None if obstacles else self._field_key(cpgm_map, request, planner)
             try:
                 with self._search_space(call.cancel) as workspace:
                     result = convert.plan_from_wire(
@@ -326,11 +326,11 @@ class PlanningService:
                 trace.expanded = exc.expanded
                 raise
             self._searched(result.metrics, trace)
-            self._count_goal(costmap, planner, field_key, result)
+            self._count_goal(cpgm_map, planner, field_key, result)
             answer = convert.plan_to_wire(
                 planned_on, request, result, trace.cache_report(), trace.build_ms
             )
-            answer["map_id"], answer["cpgm_id"] = costmap.map.map_id, costmap.cpgm_id
+            answer["map_id"], answer["cpgm_id"] = cpgm_map.map.map_id, cpgm_map.cpgm_id
             if named is not None:
                 answer["map_name"], answer["map_version"] = named
             return answer
@@ -349,22 +349,22 @@ class PlanningService:
         for task in request.tasks:
             self._check_via(task)
         planner = convert.planner_params_from_wire(request.planner, self.settings.max_timeout_ms)
-        with self._resolved(request, body, trace) as (costmap, named):
-            answer = self._batch_on(costmap, request, planner, trace, call)
+        with self._resolved(request, body, trace) as (cpgm_map, named):
+            answer = self._batch_on(cpgm_map, request, planner, trace, call)
             if named is not None:
                 answer["map_name"], answer["map_version"] = named
             return answer
 
     def _batch_on(
         self,
-        costmap: cpgm.Cpgm,
+        cpgm_map: cpgm.Cpgm,
         request: models.BatchRequest,
         planner: cpgm.PlannerParams,
         trace: Trace,
         call: Call,
     ) -> models.BatchResponse:
-        """A batch's tasks planned on ``costmap``, this thread and idle workers sharing them."""
-        landmarks = self._landmarks(costmap, planner, trace, call.cancel)
+        """A batch's tasks planned on ``cpgm_map``, this thread and idle workers sharing them."""
+        landmarks = self._landmarks(cpgm_map, planner, trace, call.cancel)
         results: list[models.TaskPlan | models.TaskError | None] = [None] * len(request.tasks)
         tasks = iter(range(len(request.tasks)))
         lock = threading.Lock()
@@ -378,7 +378,7 @@ class PlanningService:
                     if index is None:
                         return
                     results[index] = self._task(
-                        costmap, request, index, planner, workspace, landmarks, trace, lock, call
+                        cpgm_map, request, index, planner, workspace, landmarks, trace, lock, call
                     )
 
         helpers = (
@@ -393,20 +393,20 @@ class PlanningService:
         if call.cancel is not None:
             call.cancel.check()
         answer: models.BatchResponse = {
-            "map_id": costmap.map.map_id,
-            "cpgm_id": costmap.cpgm_id,
+            "map_id": cpgm_map.map.map_id,
+            "cpgm_id": cpgm_map.cpgm_id,
             "cache": trace.cache_report(),
             "results": [result for result in results if result is not None],
-            "layers": convert.layers_to_wire(costmap, request.layers, request.layer_encoding),
+            "layers": convert.layers_to_wire(cpgm_map, request.layers, request.layer_encoding),
         }
-        render = convert.render_to_wire(costmap, request.render)
+        render = convert.render_to_wire(cpgm_map, request.render)
         if render is not None:
             answer["render"] = render
         return answer
 
     def _task(
         self,
-        costmap: cpgm.Cpgm,
+        cpgm_map: cpgm.Cpgm,
         request: models.BatchRequest,
         index: int,
         planner: cpgm.PlannerParams,
@@ -421,9 +421,9 @@ class PlanningService:
         field_key = None
         try:
             _check_deadline(call.deadline)  # not begun by the deadline: not done
-            field_key = self._field_key(costmap, task, planner)
+            field_key = self._field_key(cpgm_map, task, planner)
             result = convert.plan_from_wire(
-                costmap, task, planner, workspace, landmarks, self._cached_fields(field_key)
+                cpgm_map, task, planner, workspace, landmarks, self._cached_fields(field_key)
             )
         except Exception as exc:
             info = describe(_stopped(exc, call.cancel))
@@ -432,9 +432,9 @@ class PlanningService:
             return {"error": info.body()["error"]}
         with lock:
             self._searched(result.metrics, trace)
-        self._count_goal(costmap, planner, field_key, result)
+        self._count_goal(cpgm_map, planner, field_key, result)
         answer: models.TaskPlan = {
-            "path": convert.path_to_wire(result, costmap.map),
+            "path": convert.path_to_wire(result, cpgm_map.map),
             "metrics": convert.metrics_to_wire(result.metrics, 0.0),
         }
         if request.ros_path is not None:
@@ -454,21 +454,21 @@ class PlanningService:
             )
         if request.name is not None or request.map is not None or body.upload is not None:
             self._check_store("an upload")  # before any work: it must be written there
-        with self._resolved(request, body, trace) as (costmap, named):
+        with self._resolved(request, body, trace) as (cpgm_map, named):
             planner = convert.planner_params_from_wire(
                 request.planner or models.PlannerSpec(), self.settings.max_timeout_ms
             )
             landmarks = None
             if request.planner is not None:
-                landmarks = self._landmarks(costmap, planner, trace, call.cancel)
+                landmarks = self._landmarks(cpgm_map, planner, trace, call.cancel)
             fields = []
             for goal in request.goal_fields:
                 if call.cancel is not None:
                     call.cancel.check()
-                cell = convert.goal_cell_from_wire(goal, costmap.map)
-                fields.append(self._goal_field(costmap, cell, planner))
+                cell = convert.goal_cell_from_wire(goal, cpgm_map.map)
+                fields.append(self._goal_field(cpgm_map, cell, planner))
             answer = convert.maps_to_wire(
-                costmap, request, trace.cache_report(), trace.build_ms, landmarks, fields
+                cpgm_map, request, trace.cache_report(), trace.build_ms, landmarks, fields
             )
             if named is not None:
                 answer["name"], answer["version"] = named
@@ -508,14 +508,14 @@ class PlanningService:
     ) -> bytes:
         source: cpgm.Cpgm | cpgm.OccupancyMap = occupancy
         if options.cpgm_id is not None:
-            costmap = next((c for c in cpgms if c.cpgm_id == options.cpgm_id), None)
-            if costmap is None or costmap.map.map_id != occupancy.map_id:
+            cpgm_map = next((c for c in cpgms if c.cpgm_id == options.cpgm_id), None)
+            if cpgm_map is None or cpgm_map.map.map_id != occupancy.map_id:
                 raise MapNotFound(
                     f"CPGM {options.cpgm_id} of map {occupancy.map_id} is not cached here: "
                     "build it with POST /maps",
                     cpgm_id=options.cpgm_id,
                 )
-            source = costmap
+            source = cpgm_map
         elif options.layer != "occupancy":
             raise RequestValidationError(
                 f"the {options.layer} layer is a CPGM's: give its cpgm_id", layer=options.layer
@@ -538,7 +538,7 @@ class PlanningService:
             with self.named.acquire(name) as held:
                 trace.map_id, trace.cache_map = held.map_id, "hit"
                 info = self.named.info(name)
-                cpgm_ids = [costmap.cpgm_id for costmap in held.cpgms()]
+                cpgm_ids = [cpgm_map.cpgm_id for cpgm_map in held.cpgms()]
                 return convert.named_info_to_wire(info, held.map, cpgm_ids)
         found = self.named.find(key) if self.store.map(key) is None else None
         if found is not None:
@@ -583,9 +583,9 @@ class PlanningService:
     @answers(operations.PATH_VALIDATE)
     def _path_validate(self, call: Call, trace: Trace) -> models.ValidateResponse:
         request, body = self._request(_VALIDATE, call)
-        with self._resolved(request, body, trace) as (costmap, named):
-            validity = convert.validate_from_wire(costmap, request)
-            answer = convert.validity_to_wire(costmap, validity)
+        with self._resolved(request, body, trace) as (cpgm_map, named):
+            validity = convert.validate_from_wire(cpgm_map, request)
+            answer = convert.validity_to_wire(cpgm_map, validity)
             if named is not None:
                 answer["map_name"], answer["map_version"] = named
             return answer
@@ -662,12 +662,12 @@ class PlanningService:
             trace.map_id, trace.cache_map = held.map_id, "hit"
             self._check_layers(held.map, request)
             known = held.find_cpgm(robot, params)
-            costmap = known or self.named.costmap(name, held, robot, params)
-            trace.cpgm_id, trace.cache_cpgm = costmap.cpgm_id, "hit" if known else "miss"
+            cpgm_map = known or self.named.costmap(name, held, robot, params)
+            trace.cpgm_id, trace.cache_cpgm = cpgm_map.cpgm_id, "hit" if known else "miss"
             if known is None:
-                self._built(costmap, trace)
+                self._built(cpgm_map, trace)
                 self.named_changed()
-            yield costmap, (name, held.version)
+            yield cpgm_map, (name, held.version)
 
     @contextlib.contextmanager
     def _named_source(
@@ -849,17 +849,17 @@ class PlanningService:
         trace.cpgm_id = cpgm_id
 
         def build() -> cpgm.Cpgm:
-            costmap = cpgm.build_cpgm(occupancy, robot, params)
-            self._built(costmap, trace)
-            return costmap
+            cpgm_map = cpgm.build_cpgm(occupancy, robot, params)
+            self._built(cpgm_map, trace)
+            return cpgm_map
 
-        costmap, trace.cache_cpgm = self.store.find_or_build(cpgm_id, occupancy, build)
-        return costmap
+        cpgm_map, trace.cache_cpgm = self.store.find_or_build(cpgm_id, occupancy, build)
+        return cpgm_map
 
-    def _built(self, costmap: cpgm.Cpgm, trace: Trace) -> None:
+    def _built(self, cpgm_map: cpgm.Cpgm, trace: Trace) -> None:
         self.metrics.builds.inc()
-        self.metrics.build_seconds.observe(costmap.build_ms / 1e3)
-        trace.build_ms = costmap.build_ms
+        self.metrics.build_seconds.observe(cpgm_map.build_ms / 1e3)
+        trace.build_ms = cpgm_map.build_ms
 
     def named_changed(self) -> None:
         """Keep the named maps within the cache budget, and the cache within what they leave."""
@@ -896,7 +896,7 @@ class PlanningService:
 
     def _landmarks(
         self,
-        costmap: cpgm.Cpgm,
+        cpgm_map: cpgm.Cpgm,
         params: cpgm.PlannerParams,
         trace: Trace,
         cancel: CancelToken | None,
@@ -907,35 +907,35 @@ class PlanningService:
 
         def build() -> cpgm.Landmarks:
             with self._search_space(cancel) as workspace:
-                return cpgm.build_landmarks(costmap, params, workspace=workspace)
+                return cpgm.build_landmarks(cpgm_map, params, workspace=workspace)
 
-        tables, trace.cache_landmarks = self.store.find_or_build_landmarks(costmap, params, build)
+        tables, trace.cache_landmarks = self.store.find_or_build_landmarks(cpgm_map, params, build)
         return tables
 
     def _goal_field(
-        self, costmap: cpgm.Cpgm, goal: tuple[int, int], planner: cpgm.PlannerParams
+        self, cpgm_map: cpgm.Cpgm, goal: tuple[int, int], planner: cpgm.PlannerParams
     ) -> tuple[cpgm.GoalField, Outcome]:
         """The goal field of ``goal`` for ``planner``, from the store or built once."""
-        key = cpgm.GoalField.key(costmap, goal, planner)
+        key = cpgm.GoalField.key(cpgm_map, goal, planner)
         return self.store.find_or_build_goal_field(
-            key, lambda: cpgm.build_goal_field(costmap, goal, planner)
+            key, lambda: cpgm.build_goal_field(cpgm_map, goal, planner)
         )
 
     def _field_key(
         self,
-        costmap: cpgm.Cpgm,
+        cpgm_map: cpgm.Cpgm,
         task: models.PlanRequest | models.Task,
         planner: cpgm.PlannerParams,
     ) -> cpgm.fields.FieldKey | None:
         """What a goal field must be built for to answer ``task`` (None: the goal is not a
         cell of the map; the plan says so in its own order)."""
         try:
-            goal = convert.goal_cell_from_wire(task.goal, costmap.map)
+            goal = convert.goal_cell_from_wire(task.goal, cpgm_map.map)
         except cpgm.PlanningError:
             return None
-        if not costmap.map.contains(*goal):
+        if not cpgm_map.map.contains(*goal):
             return None
-        return cpgm.GoalField.key(costmap, goal, planner)
+        return cpgm.GoalField.key(cpgm_map, goal, planner)
 
     def _cached_fields(self, key: cpgm.fields.FieldKey | None) -> list[cpgm.GoalField]:
         field = None if key is None else self.store.goal_field(key)
@@ -943,7 +943,7 @@ class PlanningService:
 
     def _count_goal(
         self,
-        costmap: cpgm.Cpgm,
+        cpgm_map: cpgm.Cpgm,
         planner: cpgm.PlannerParams,
         key: cpgm.fields.FieldKey | None,
         result: cpgm.PlanResult,
@@ -956,7 +956,7 @@ class PlanningService:
         after = self.settings.goal_field_after
         if key is None or after == 0 or self._pool is None:
             return
-        if 9 * costmap.search_costs.size > self.settings.goal_field_auto_max_bytes:
+        if 9 * cpgm_map.search_costs.size > self.settings.goal_field_auto_max_bytes:
             return
         joined = ":".join(str(part) for part in key)
         with self._hot_lock:
@@ -971,7 +971,7 @@ class PlanningService:
 
         def build() -> None:
             try:
-                self._goal_field(costmap, goal, planner)
+                self._goal_field(cpgm_map, goal, planner)
             except Exception:
                 request_logger.exception("a goal field built on its own failed")
             finally:

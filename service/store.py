@@ -68,11 +68,11 @@ class MapStore:
         return entry, outcome
 
     def find_or_build_landmarks(
-        self, costmap: cpgm.Cpgm, params: cpgm.PlannerParams, build: Callable[[], cpgm.Landmarks]
+        self, cpgm_map: cpgm.Cpgm, params: cpgm.PlannerParams, build: Callable[[], cpgm.Landmarks]
     ) -> tuple[cpgm.Landmarks, Outcome]:
-        """The landmark tables of ``costmap`` for ``params``, built once by ``build``."""
+        """The landmark tables of ``cpgm_map`` for ``params``, built once by ``build``."""
         return self._built(
-            "landmarks", _joined(cpgm.Landmarks.key(costmap, params)), build, cpgm.Landmarks
+            "landmarks", _joined(cpgm.Landmarks.key(cpgm_map, params)), build, cpgm.Landmarks
         )
 
     def goal_field(self, key: cpgm.fields.FieldKey) -> cpgm.GoalField | None:
@@ -117,7 +117,7 @@ class MapStore:
 
     def cpgm_ids(self, map_id: str) -> list[str]:
         """Ids of the cached CPGMs of map ``map_id``, least recently used first."""
-        return [costmap.cpgm_id for costmap in self.cpgms() if costmap.map.map_id == map_id]
+        return [cpgm_map.cpgm_id for cpgm_map in self.cpgms() if cpgm_map.map.map_id == map_id]
 
     def clear(self) -> None:
         self._cache.clear()

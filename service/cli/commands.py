@@ -63,9 +63,9 @@ def _plan(args: argparse.Namespace, usage: Usage) -> Written:
         return output.csv_of(answer["path"]), png
     if args.format == "ros":
         return output.as_json(answer["ros_path"]), png
-    costmap = local.store.cpgm_by_id(answer["cpgm_id"])
-    assert costmap is not None  # the local store keeps everything
-    summary = [output.map_line(args.map.name, occupancy), output.robot_line(costmap)]
+    cpgm_map = local.store.cpgm_by_id(answer["cpgm_id"])
+    assert cpgm_map is not None  # the local store keeps everything
+    summary = [output.map_line(args.map.name, occupancy), output.robot_line(cpgm_map)]
     picture = None if rendered is None else output.picture_line(args.png, rendered)
     return output.plan_text(summary, answer, kernels_ms, picture, quiet=args.quiet), png
 
@@ -87,12 +87,12 @@ def _render(args: argparse.Namespace, usage: Usage) -> Written:
     assert rendered is not None
     if args.format == "json":
         return output.as_json(answer), png
-    costmap = local.store.cpgm_by_id(answer["cpgm_id"])
-    assert costmap is not None
+    cpgm_map = local.store.cpgm_by_id(answer["cpgm_id"])
+    assert cpgm_map is not None
     zones = ", ".join(f"{name} {count}" for name, count in answer["zone_counts"].items())
     lines = [
         output.map_line(args.map.name, occupancy),
-        output.robot_line(costmap),
+        output.robot_line(cpgm_map),
         f"zones     {zones} (cells)",
         f"timings   kernels_ms {kernels_ms:.1f}  build_ms {answer['build_ms']:.1f}",
         output.picture_line(args.png, rendered),

@@ -56,11 +56,11 @@ def map_line(name: str, occupancy: cpgm.OccupancyMap) -> str:
     )
 
 
-def robot_line(costmap: cpgm.Cpgm) -> str:
-    robot, params = costmap.robot, costmap.params
+def robot_line(cpgm_map: cpgm.Cpgm) -> str:
+    robot, params = cpgm_map.robot, cpgm_map.params
     return (
         f"robot     Ri {robot.inscribed_radius:g} m, Rw {robot.circumscribed_radius:g} m; "
-        f"CPGM {params.mode}, cpgm_id {costmap.cpgm_id[:12]}"
+        f"CPGM {params.mode}, cpgm_id {cpgm_map.cpgm_id[:12]}"
     )
 
 

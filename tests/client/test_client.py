@@ -52,11 +52,11 @@ def grid() -> OccupancyGrid:
 
 def core_layers() -> dict[str, np.ndarray[Any, Any]]:
     occupancy = cpgm.OccupancyMap.from_grid(GRID, RESOLUTION_M)
-    costmap = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(RADIUS_M))
+    cpgm_map = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(RADIUS_M))
     return {
-        "probability": costmap.probability,
-        "zone": costmap.zone,
-        "distance": costmap.distance_m,
+        "probability": cpgm_map.probability,
+        "zone": cpgm_map.zone,
+        "distance": cpgm_map.distance_m,
     }
 
 
@@ -358,8 +358,8 @@ def test_a_named_map_is_uploaded_updated_planned_and_validated_by_name(
     assert conflict.value.latest_version == 2
     # The path planned on version 1 crosses the pallet: no longer valid there.
     validity = client.validate_path(name, robot=RADIUS_M, cells=before.path.cells)
-    costmap = cpgm.build_cpgm(fresh, cpgm.Robot.circle(RADIUS_M))
-    truth = cpgm.validate_path(costmap, cells=before.path.cells)
+    cpgm_map = cpgm.build_cpgm(fresh, cpgm.Robot.circle(RADIUS_M))
+    truth = cpgm.validate_path(cpgm_map, cells=before.path.cells)
     assert validity.valid is truth.valid is False
     assert validity.invalid_indices.tolist() == truth.invalid_indices.tolist()
     assert validity.map_version == 2
@@ -367,7 +367,7 @@ def test_a_named_map_is_uploaded_updated_planned_and_validated_by_name(
     assert by_poses.invalid_indices.tolist() == truth.invalid_indices.tolist()
     after = client.plan(name, (0, 0), (5, 7), robot=RADIUS_M)
     assert after.map_version == 2
-    assert after.path.cells.tolist() == cpgm.plan(costmap, (0, 0), (5, 7)).cells.tolist()
+    assert after.path.cells.tolist() == cpgm.plan(cpgm_map, (0, 0), (5, 7)).cells.tolist()
     # A person standing on the path's cell [3, 1], for this plan only.
     person = cpgm.CirclePatch(0.15, 0.35, 0.04)
     around = client.plan(
@@ -378,7 +378,7 @@ def test_a_named_map_is_uploaded_updated_planned_and_validated_by_name(
         obstacles=[{"circle": {"x": 0.15, "y": 0.35, "radius": 0.04}}],
     )
     assert around.map_id == fresh.map_id
-    expected_around = cpgm.plan(cpgm.with_obstacles(costmap, [person]), (0, 0), (5, 7))
+    expected_around = cpgm.plan(cpgm.with_obstacles(cpgm_map, [person]), (0, 0), (5, 7))
     assert around.path.cells.tolist() == expected_around.cells.tolist() != after.path.cells.tolist()
     with pytest.raises(MapNotFound):
         client.update_map("no-such-map", [wall])

@@ -41,8 +41,8 @@ def planned() -> tuple[cpgm.PlanResult, cpgm.OccupancyMap]:
     grid = np.zeros((8, 10), dtype=np.int8)
     grid[2:6, 4] = 1
     occupancy = cpgm.OccupancyMap.from_grid(grid, 0.1, origin=(1.0, 2.0, 0.0))
-    costmap = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(0.05))
-    return cpgm.plan(costmap, (0, 0), (7, 9), via=[(6, 2)], goal_yaw=0.5), occupancy
+    cpgm_map = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(0.05))
+    return cpgm.plan(cpgm_map, (0, 0), (7, 9), via=[(6, 2)], goal_yaw=0.5), occupancy
 
 
 def as_json(value: Any) -> Any:

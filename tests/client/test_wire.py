@@ -131,13 +131,13 @@ def test_layers_decode_to_the_cores_arrays(encoding: Any) -> None:
     grid = np.zeros((5, 7), dtype=np.int8)
     grid[2, 1:5] = 1
     grid[4, 6] = -1
-    costmap = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid(grid, 0.1), cpgm.Robot.circle(0.1))
-    wire = convert.layers_to_wire(costmap, ["probability", "zone", "distance"], encoding)
+    cpgm_map = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid(grid, 0.1), cpgm.Robot.circle(0.1))
+    wire = convert.layers_to_wire(cpgm_map, ["probability", "zone", "distance"], encoding)
     layers = decode_layers(wire)  # type: ignore[arg-type]
     arrays: dict[str, np.ndarray[Any, Any]] = {
-        "probability": costmap.probability,
-        "zone": costmap.zone,
-        "distance": costmap.distance_m,
+        "probability": cpgm_map.probability,
+        "zone": cpgm_map.zone,
+        "distance": cpgm_map.distance_m,
     }
     for name, expected in arrays.items():
         assert layers[name].dtype == expected.dtype, name
@@ -145,12 +145,12 @@ def test_layers_decode_to_the_cores_arrays(encoding: Any) -> None:
 
 
 def test_an_infinite_distance_survives_both_encodings() -> None:
-    costmap = cpgm.build_cpgm(
+    cpgm_map = cpgm.build_cpgm(
         cpgm.OccupancyMap.from_grid(np.zeros((2, 3), np.int8), 0.1), cpgm.Robot.circle(0.0)
     )
-    assert math.isinf(float(costmap.distance_m[0, 0]))
+    assert math.isinf(float(cpgm_map.distance_m[0, 0]))
     for encoding in ("base64", "list"):
-        wire = convert.layers_to_wire(costmap, ["distance"], encoding)
+        wire = convert.layers_to_wire(cpgm_map, ["distance"], encoding)
         np.testing.assert_array_equal(
-            decode_layer("distance", wire["distance"]), costmap.distance_m
+            decode_layer("distance", wire["distance"]), cpgm_map.distance_m
         )

@@ -41,8 +41,8 @@ def check_version(live: LiveMap, version: int | None = None) -> LiveVersion:
         assert held.map.map_id == fresh.map_id
         np.testing.assert_array_equal(held.map.blocked, fresh.blocked)
         np.testing.assert_array_equal(held.map.block_counts, fresh.block_counts)
-        for costmap in held.cpgms():
-            assert_bit_identical(costmap, build_cpgm(fresh, costmap.robot, costmap.params))
+        for cpgm_map in held.cpgms():
+            assert_bit_identical(cpgm_map, build_cpgm(fresh, cpgm_map.robot, cpgm_map.params))
         return held
 
 
@@ -135,10 +135,10 @@ def test_readers_racing_updates_always_see_whole_versions() -> None:
                 with live.acquire() as held:
                     before = held.map.cells.tobytes(), held.cpgms()[0].zone.tobytes()
                     # A whole version: its CPGM is the build of its grid, and stays so.
-                    costmap = held.cpgms()[0]
+                    cpgm_map = held.cpgms()[0]
                     expected = build_cpgm(OccupancyMap(held.map.cells, 0.1), robot, params)
-                    assert costmap.zone.tobytes() == expected.zone.tobytes()
-                    assert (held.map.cells.tobytes(), costmap.zone.tobytes()) == before
+                    assert cpgm_map.zone.tobytes() == expected.zone.tobytes()
+                    assert (held.map.cells.tobytes(), cpgm_map.zone.tobytes()) == before
                     seen.append((held.version, held.map_id))
             except BaseException as exc:
                 failures.append(exc)

@@ -74,31 +74,31 @@ def test_updates_equal_a_full_build_of_the_new_map_bit_for_bit(
     choice = data.draw(reference.cpgm_choices(resolution), label="cpgm")
     unknown = data.draw(st.sampled_from(reference.UNKNOWN_POLICIES), label="unknown")
     occupancy = OccupancyMap.from_grid(grid, resolution, (0.0, 0.0, 0.0), unknown)
-    costmap = build_cpgm(occupancy, Robot(ri, rw), choice.params())
+    cpgm_map = build_cpgm(occupancy, Robot(ri, rw), choice.params())
     in_place = data.draw(st.booleans(), label="in place")
     grid_buffers = GridBuffers.copy_of(occupancy) if in_place else None
-    layer_buffers = LayerBuffers.copy_of(costmap) if in_place else None
+    layer_buffers = LayerBuffers.copy_of(cpgm_map) if in_place else None
     # A chain of updates: each applies to the last one's result, as versions do.
     for step in range(data.draw(st.integers(1, 3), label="updates")):
         patches = data.draw(map_patches(occupancy.shape, resolution), label=f"patches {step}")
         if grid_buffers is not None:  # the buffers now hold the last version: copy them
             grid_buffers, layer_buffers = (
                 GridBuffers.copy_of(occupancy),
-                LayerBuffers.copy_of(costmap),
+                LayerBuffers.copy_of(cpgm_map),
             )
         change = apply_patches(occupancy, patches, into=grid_buffers)
         row_pass = data.draw(st.sampled_from(sorted(ROW_PASSES)), label="update's row pass")
         update = update_cpgm(
-            costmap, change, into=layer_buffers, envelope_from=ROW_PASSES[row_pass]
+            cpgm_map, change, into=layer_buffers, envelope_from=ROW_PASSES[row_pass]
         )
         built_with = data.draw(st.sampled_from(sorted(ROW_PASSES)), label="build's row pass")
-        assert_bit_identical(update.cpgm, full_build(change.map, costmap, built_with))
+        assert_bit_identical(update.cpgm, full_build(change.map, cpgm_map, built_with))
         # Nothing outside the recomputed rectangles changed.
         outside = np.ones(occupancy.shape, np.bool_)
         for r0, r1, c0, c1 in update.recomputed:
             outside[r0:r1, c0:c1] = False
-        assert (update.cpgm.zone[outside] == costmap.zone[outside]).all()
-        occupancy, costmap = change.map, update.cpgm
+        assert (update.cpgm.zone[outside] == cpgm_map.zone[outside]).all()
+        occupancy, cpgm_map = change.map, update.cpgm
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -109,7 +109,7 @@ def test_updated_layers_match_the_scipy_oracle(seed: int) -> None:
     resolution, ri, rw = 0.05, 0.1, 0.15 + 0.05 * seed
     mode: Literal["exponential", "zoned"] = "exponential" if seed % 2 == 0 else "zoned"
     occupancy = OccupancyMap.from_grid(grid, resolution)
-    costmap = build_cpgm(occupancy, Robot(ri, rw), CpgmParams(mode=mode))
+    cpgm_map = build_cpgm(occupancy, Robot(ri, rw), CpgmParams(mode=mode))
     change = apply_patches(
         occupancy,
         [
@@ -118,7 +118,7 @@ def test_updated_layers_match_the_scipy_oracle(seed: int) -> None:
             CirclePatch(3.4, 2.9, 0.4, "free"),  # clearing reaches the top right corner
         ],
     )
-    updated = update_cpgm(costmap, change).cpgm
+    updated = update_cpgm(cpgm_map, change).cpgm
     expected = reference.reference_layers(
         reference.blocked_mask(change.map.cells, "obstacle"), resolution, ri, rw, mode=mode
     )
@@ -130,23 +130,23 @@ def test_updated_layers_match_the_scipy_oracle(seed: int) -> None:
 # ------------------------------------------------------------------------- hand cases
 def test_an_update_recomputes_the_band_of_the_look_radius_only() -> None:
     occupancy = OccupancyMap.from_grid(np.zeros((40, 50), np.int8), 1.0)
-    costmap = build_cpgm(occupancy, Robot.circle(2.0))  # look radius 4 cells
+    cpgm_map = build_cpgm(occupancy, Robot.circle(2.0))  # look radius 4 cells
     change = apply_patches(occupancy, [CellPatch(20, 10, 3, 2, [100] * 6)])
-    update = update_cpgm(costmap, change)
+    update = update_cpgm(cpgm_map, change)
     # Rows 10..11, columns 20..22, grown by 4 cells.
     assert update.recomputed == ((6, 16, 16, 27),)
-    assert_bit_identical(update.cpgm, build_cpgm(change.map, costmap.robot, costmap.params))
+    assert_bit_identical(update.cpgm, build_cpgm(change.map, cpgm_map.robot, cpgm_map.params))
 
 
 def test_removing_the_last_obstacle_keeps_p_min_exact() -> None:
     occupancy = OccupancyMap.from_grid([[0, 0, 0, 0, 1]], 1.0)
-    costmap = build_cpgm(occupancy, Robot.circle(1.0), CpgmParams(mode="zoned"))
-    assert costmap.p_min == pytest.approx(0.3)
+    cpgm_map = build_cpgm(occupancy, Robot.circle(1.0), CpgmParams(mode="zoned"))
+    assert cpgm_map.p_min == pytest.approx(0.3)
     cleared = apply_patches(occupancy, [CellPatch(4, 0, 1, 1, [0])])
-    update = update_cpgm(costmap, cleared).cpgm
-    assert update.p_min == build_cpgm(cleared.map, costmap.robot, costmap.params).p_min
+    update = update_cpgm(cpgm_map, cleared).cpgm
+    assert update.p_min == build_cpgm(cleared.map, cpgm_map.robot, cpgm_map.params).p_min
     full = apply_patches(occupancy, [CellPatch(0, 0, 5, 1, [100] * 5)])
-    assert update_cpgm(costmap, full).cpgm.p_min == 0.0  # no passable cell left
+    assert update_cpgm(cpgm_map, full).cpgm.p_min == 0.0  # no passable cell left
 
 
 def test_an_update_is_refused_for_another_maps_cpgm() -> None:
@@ -159,21 +159,21 @@ def test_an_update_is_refused_for_another_maps_cpgm() -> None:
 
 def test_obstacles_for_one_plan_leave_the_cpgm_and_its_map_as_they_were() -> None:
     occupancy = OccupancyMap.from_grid(np.zeros((20, 20), np.int8), 0.1)
-    costmap = build_cpgm(occupancy, Robot.circle(0.2))
-    zone = costmap.zone.copy()
+    cpgm_map = build_cpgm(occupancy, Robot.circle(0.2))
+    zone = cpgm_map.zone.copy()
     obstacles: list[PolygonPatch | CirclePatch] = [
         CirclePatch(1.0, 1.0, 0.3, "free"),
         PolygonPatch([(0.0, 0.0), (0.5, 0.0), (0.0, 0.5)]),
     ]
-    blocked = with_obstacles(costmap, obstacles)
-    assert (costmap.zone == zone).all()
-    assert not costmap.map.blocked.any()
+    blocked = with_obstacles(cpgm_map, obstacles)
+    assert (cpgm_map.zone == zone).all()
+    assert not cpgm_map.map.blocked.any()
     # Every obstacle is occupied whatever value it was given.
     grid = np.zeros((20, 20), np.int8)
     rows, cols = np.indices(grid.shape)
     grid[((cols + 0.5) * 0.1 - 1.0) ** 2 + ((rows + 0.5) * 0.1 - 1.0) ** 2 <= 0.09 + 1e-12] = 1
     grid[(cols + 0.5) / 5 + (rows + 0.5) / 5 < 1.0] = 1
-    assert_bit_identical(blocked, build_cpgm(OccupancyMap.from_grid(grid, 0.1), costmap.robot))
+    assert_bit_identical(blocked, build_cpgm(OccupancyMap.from_grid(grid, 0.1), cpgm_map.robot))
 
 
 @settings(max_examples=60, deadline=None)
@@ -191,10 +191,10 @@ def test_an_obstacle_space_reused_plan_after_plan_gives_what_a_fresh_copy_gives(
     zones = [c.zone.copy() for c in costmaps]
     space = cpgm.ObstacleSpace()
     for step in range(data.draw(st.integers(1, 4), label="plans")):
-        costmap = costmaps[data.draw(st.integers(0, 1), label=f"base {step}")]
-        shapes = data.draw(map_patches(costmap.shape, resolution), label=f"obstacles {step}")
+        cpgm_map = costmaps[data.draw(st.integers(0, 1), label=f"base {step}")]
+        shapes = data.draw(map_patches(cpgm_map.shape, resolution), label=f"obstacles {step}")
         obstacles = [p for p in shapes if not isinstance(p, CellPatch)]
-        reused = space.apply(costmap, obstacles)
-        assert_bit_identical(reused, with_obstacles(costmap, obstacles))
-    for costmap, zone in zip(costmaps, zones, strict=True):  # the bases never change
-        np.testing.assert_array_equal(costmap.zone, zone)
+        reused = space.apply(cpgm_map, obstacles)
+        assert_bit_identical(reused, with_obstacles(cpgm_map, obstacles))
+    for cpgm_map, zone in zip(costmaps, zones, strict=True):  # the bases never change
+        np.testing.assert_array_equal(cpgm_map.zone, zone)

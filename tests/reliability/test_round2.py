@@ -148,9 +148,9 @@ def test_row_1_a_tiny_scale_is_one_pixel_at_once(tmp_path: Path) -> None:
 
 def test_row_1_a_picture_stops_at_its_deadline_and_when_its_caller_goes(tmp_path: Path) -> None:
     # The picture's own time, measured here first: the service's deadline is a quarter of it.
-    costmap = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid(noise(NOISE_SIDE)), cpgm.Robot(0, 0))
+    cpgm_map = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid(noise(NOISE_SIDE)), cpgm.Robot(0, 0))
     started = time.perf_counter()
-    whole = cpgm.render(costmap, layer="probability", scale=PICTURE_SCALE, legend=False)
+    whole = cpgm.render(cpgm_map, layer="probability", scale=PICTURE_SCALE, legend=False)
     render_s = time.perf_counter() - started
     assert png_size(whole) == (8192, 8192)
     deadline_ms = max(50.0, render_s * 1e3 / 4)

@@ -100,7 +100,7 @@ def test_a_token_no_longer_watched_is_not_expired() -> None:
 def test_the_watch_stops_a_running_search_of_many_legs() -> None:
     # 65 legs between the far corners, with no heuristic: ~65 M expansions, long by
     # construction; whichever leg runs at the deadline is stopped.
-    costmap = _open_cpgm(1000)
+    cpgm_map = _open_cpgm(1000)
     params = cpgm.PlannerParams(heuristic=cpgm.Heuristic.EUCLIDEAN, gamma=0.0, timeout_ms=60_000)
     workspace = cpgm.SearchWorkspace()
     token = CancelToken()
@@ -108,7 +108,7 @@ def test_the_watch_stops_a_running_search_of_many_legs() -> None:
     token.bind(workspace)
     try:
         with watch.watching(token, time.monotonic() + 0.05), pytest.raises(cpgm.Cancelled):
-            cpgm.plan(costmap, (0, 0), (999, 999), params, via=[(999, 999), (0, 0)] * 32,
+            cpgm.plan(cpgm_map, (0, 0), (999, 999), params, via=[(999, 999), (0, 0)] * 32,
                       workspace=workspace)  # fmt: skip
     finally:
         watch.close()

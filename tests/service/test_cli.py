@@ -166,13 +166,13 @@ def test_json_is_the_apis_plan_response_and_the_cores_plan(tmp_path: Path) -> No
     TypeAdapter(models.PlanResponse).validate_python(document)  # the API's answer, field for field
 
     occupancy = cpgm.OccupancyMap.from_grid(grid, 0.05)
-    costmap = cpgm.build_cpgm(occupancy, cpgm.Robot(0.1, 0.15), cpgm.CpgmParams(mode="zoned"))
+    cpgm_map = cpgm.build_cpgm(occupancy, cpgm.Robot(0.1, 0.15), cpgm.CpgmParams(mode="zoned"))
     params = cpgm.PlannerParams(
         mu1=0.4, mu2=0.6, heuristic=cpgm.Heuristic.OCTILE, corner_cutting=True
     )
-    expected = cpgm.plan(costmap, (6, 6), (54, 94), params, via=[(45, 30)], goal_yaw=1.5)
+    expected = cpgm.plan(cpgm_map, (6, 6), (54, 94), params, via=[(45, 30)], goal_yaw=1.5)
     assert document["map_id"] == occupancy.map_id
-    assert document["cpgm_id"] == costmap.cpgm_id
+    assert document["cpgm_id"] == cpgm_map.cpgm_id
     assert document["path"]["cells"] == expected.cells.tolist()
     assert document["path"]["cells"][0] == [6, 6]
     assert [45, 30] in document["path"]["cells"]
@@ -195,7 +195,7 @@ def test_json_is_the_apis_plan_response_and_the_cores_plan(tmp_path: Path) -> No
     assert zone["dtype"] == "uint8"
     assert zone["shape"] == [60, 100]
     layer = np.frombuffer(base64.b64decode(zone["data"]), np.uint8).reshape(60, 100)
-    np.testing.assert_array_equal(layer, costmap.zone)
+    np.testing.assert_array_equal(layer, cpgm_map.zone)
 
 
 def test_csv_has_one_row_per_pose_and_output_writes_the_file(tmp_path: Path) -> None:
@@ -326,11 +326,11 @@ def test_png_of_the_plan_is_the_cores_picture(tmp_path: Path) -> None:
         assert picture.format == "PNG"
         drawn = np.asarray(picture.convert("RGB"))
     occupancy = cpgm.OccupancyMap.from_grid(grid, 0.05)
-    costmap = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(0.15))
-    expected = cpgm.plan(costmap, (4, 4), (54, 94))
-    scale = cpgm.fit_scale(costmap.shape, 300)
+    cpgm_map = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(0.15))
+    expected = cpgm.plan(cpgm_map, (4, 4), (54, 94))
+    scale = cpgm.fit_scale(cpgm_map.shape, 300)
     assert scale == 3.0
-    want = np.asarray(cpgm.render_image(costmap, expected, layer="probability", scale=scale))
+    want = np.asarray(cpgm.render_image(cpgm_map, expected, layer="probability", scale=scale))
     np.testing.assert_array_equal(drawn, want)
 
 
@@ -355,17 +355,17 @@ def test_render_draws_a_layer_and_answers_the_maps_body(tmp_path: Path) -> None:
     document = json.loads(out)
     TypeAdapter(models.MapsResponse).validate_python(document)
     occupancy = cpgm.OccupancyMap.from_grid(grid, 0.05)
-    costmap = cpgm.build_cpgm(
+    cpgm_map = cpgm.build_cpgm(
         occupancy, cpgm.Robot.circle(0.15), cpgm.CpgmParams.collision_state(1)
     )
-    assert document["cpgm_id"] == costmap.cpgm_id
-    assert document["zone_counts"] == costmap.zone_counts()
+    assert document["cpgm_id"] == cpgm_map.cpgm_id
+    assert document["zone_counts"] == cpgm_map.zone_counts()
     with Image.open(tmp_path / "cpgm.png") as picture:
         pixels = np.asarray(picture.convert("RGB"))
     # No legend, 10 px per cell, y up: cell [r, c] at pixel (59 - r) * 10 + 5, c * 10 + 5.
     assert pixels.shape == (600, 1000, 3)
     for row, col in ((10, 50), (44, 50), (44, 49), (30, 25), (1, 1), (3, 3)):
-        grey = ZONE_GREYS[int(costmap.zone[row, col])]
+        grey = ZONE_GREYS[int(cpgm_map.zone[row, col])]
         assert (pixels[(59 - row) * 10 + 5, col * 10 + 5] == grey).all(), (row, col)
     assert (pixels[(59 - 10) * 10 + 5, 50 * 10 + 5] == 0).all()  # the inner wall is black
 
@@ -813,8 +813,8 @@ def test_plan_takes_obstacles_for_that_plan_and_maps_reads_a_named_map(
     row, col = plain["path"]["cells"][len(plain["path"]["cells"]) // 4]  # a robot stands there
     x, y = (col + 0.5) * 0.05, (row + 0.5) * 0.05
     blocked = json.loads(ok(cli(*common, "--obstacle", str(x), str(y), "0.1", cwd=tmp_path)))
-    costmap = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid(grid, 0.05), cpgm.Robot.circle(0.1))
-    around = cpgm.with_obstacles(costmap, [cpgm.CirclePatch(x, y, 0.1)])
+    cpgm_map = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid(grid, 0.05), cpgm.Robot.circle(0.1))
+    around = cpgm.with_obstacles(cpgm_map, [cpgm.CirclePatch(x, y, 0.1)])
     assert blocked["path"]["cells"] == cpgm.plan(around, (6, 6), (6, 94)).cells.tolist()
     assert blocked["path"]["cells"] != plain["path"]["cells"]
     assert blocked["map_id"] == plain["map_id"]  # the map's own id: obstacles are this plan's

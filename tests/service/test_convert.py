@@ -132,32 +132,34 @@ def test_world_points_on_a_rotated_map() -> None:
 
 
 def test_layers_in_both_encodings() -> None:
-    costmap = cpgm.build_cpgm(
+    cpgm_map = cpgm.build_cpgm(
         cpgm.OccupancyMap.from_grid(small_grid(), 0.1), cpgm.Robot.circle(0.1)
     )
-    encoded = convert.layers_to_wire(costmap, ["zone", "distance", "probability"], "base64")
+    encoded = convert.layers_to_wire(cpgm_map, ["zone", "distance", "probability"], "base64")
     assert list(encoded) == ["zone", "distance", "probability"]
     zone = valid(models.Base64Layer, encoded["zone"])
     assert zone["dtype"] == "uint8"
     assert zone["shape"] == (6, 8)
     assert np.frombuffer(base64.b64decode(zone["data"]), "u1").reshape(6, 8).tolist() == (
-        costmap.zone.tolist()
+        cpgm_map.zone.tolist()
     )
     distance = valid(models.Base64Layer, encoded["distance"])
     assert distance["dtype"] == "float32"
     decoded = np.frombuffer(base64.b64decode(distance["data"]), "<f4").reshape(6, 8)
-    np.testing.assert_array_equal(decoded, costmap.distance_m)
+    np.testing.assert_array_equal(decoded, cpgm_map.distance_m)
 
-    listed = convert.layers_to_wire(costmap, ["distance"], "list")["distance"]
+    listed = convert.layers_to_wire(cpgm_map, ["distance"], "list")["distance"]
     assert isinstance(listed, list)
-    expected = [[None if math.isinf(v) else float(v) for v in row] for row in costmap.distance_m]
+    expected = [[None if math.isinf(v) else float(v) for v in row] for row in cpgm_map.distance_m]
     assert listed == expected
     assert any(v is None for row in listed for v in row)
 
 
 def test_the_wire_metrics_are_the_cores_with_this_requests_build_time() -> None:
-    costmap = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid([[0, 0, 0]], 1.0), cpgm.Robot.circle(0.5))
-    result = cpgm.plan(costmap, (0, 0), (0, 2))
+    cpgm_map = cpgm.build_cpgm(
+        cpgm.OccupancyMap.from_grid([[0, 0, 0]], 1.0), cpgm.Robot.circle(0.5)
+    )
+    result = cpgm.plan(cpgm_map, (0, 0), (0, 2))
     # No obstacle on the map: the clearance is to its edge, finite, never null.
     assert result.metrics.min_clearance_m == 1.0
     metrics = convert.metrics_to_wire(result.metrics, 1.25)
@@ -240,17 +242,17 @@ def test_an_update_answers_its_version_ids_box_and_cpgms() -> None:
 
 
 def test_validation_takes_the_poses_a_plan_answers() -> None:
-    costmap = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid([[0, 0, 1]], 0.5), cpgm.Robot.circle(0))
+    cpgm_map = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid([[0, 0, 1]], 0.5), cpgm.Robot.circle(0))
     request = models.ValidateRequest.model_validate_json(
         json.dumps(
             {
-                "map_id": costmap.map.map_id,
+                "map_id": cpgm_map.map.map_id,
                 "robot": {"radius": 0.0},
                 "path": {"poses": [{"x": 0.25, "y": 0.25, "yaw": 0.0}, {"x": 1.25, "y": 0.25}]},
             }
         )
     )
-    answer = convert.validity_to_wire(costmap, convert.validate_from_wire(costmap, request))
+    answer = convert.validity_to_wire(cpgm_map, convert.validate_from_wire(cpgm_map, request))
     assert answer["valid"] is False
     assert answer["invalid_indices"] == [1]
     assert answer["first_invalid_index"] == 1

@@ -45,13 +45,13 @@ def test_a_plan_is_the_cores_plan() -> None:
     reply, body = handle(make_service(), plan_body(robot={"radius": 0.05}))
     assert reply.ok
     assert reply.status == 200
-    costmap = cpgm.build_cpgm(
+    cpgm_map = cpgm.build_cpgm(
         cpgm.OccupancyMap.from_grid(small_grid(), 0.1), cpgm.Robot.circle(0.05)
     )
-    expected = cpgm.plan(costmap, (0, 0), (5, 7))
+    expected = cpgm.plan(cpgm_map, (0, 0), (5, 7))
     assert body["path"]["cells"] == expected.cells.tolist()
     assert body["metrics"]["cost"] == pytest.approx(expected.metrics.cost)
-    assert body["cpgm_id"] == costmap.cpgm_id
+    assert body["cpgm_id"] == cpgm_map.cpgm_id
 
 
 def test_a_failure_is_answered_alike_whichever_transport_asked() -> None:
@@ -139,8 +139,8 @@ def _pair_bytes() -> int:
     for grid in GRIDS:
         occupancy = cpgm.OccupancyMap.from_grid(grid, 0.1)
         for radius in RADII:
-            costmap = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(radius))
-            sizes.append(occupancy.nbytes + costmap.nbytes)
+            cpgm_map = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(radius))
+            sizes.append(occupancy.nbytes + cpgm_map.nbytes)
     return max(sizes)
 
 
@@ -179,6 +179,6 @@ def test_every_cached_cpgm_has_its_map_cached_too(
         known[grid_index] = answer["map_id"]
         maps = {occupancy.map_id for occupancy in store.maps()}
         assert answer["map_id"] in maps
-        for costmap in store.cpgms():
-            assert costmap.map.map_id in maps
+        for cpgm_map in store.cpgms():
+            assert cpgm_map.map.map_id in maps
         assert store.nbytes <= store.max_bytes

@@ -47,8 +47,8 @@ def core_plan(
 ) -> tuple[cpgm.Cpgm, cpgm.PlanResult]:
     """The same problem solved by the core directly, as the expected answer."""
     occupancy = cpgm.OccupancyMap.from_grid(grid, resolution, origin)
-    costmap = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(radius), cpgm.CpgmParams())
-    return costmap, cpgm.plan(costmap, start, goal, cpgm.PlannerParams(**planner))
+    cpgm_map = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(radius), cpgm.CpgmParams())
+    return cpgm_map, cpgm.plan(cpgm_map, start, goal, cpgm.PlannerParams(**planner))
 
 
 def decode(layer: Json) -> npt.NDArray[Any]:
@@ -123,13 +123,13 @@ def test_plan_answers_what_the_core_computes(service: ServiceHandle) -> None:
         goal={"x": -1.0 + 7.5 * 0.1, "y": 0.5 + 3.5 * 0.1},
         planner={"heuristic": "octile", "mu1": 0.2, "mu2": 0.8},
     )
-    costmap, expected = core_plan(
+    cpgm_map, expected = core_plan(
         small_grid(), 0.1, 0.05, (4, 1), (3, 7), origin, mu1=0.2, mu2=0.8, heuristic="octile"
     )
     answer = service.ask("http", "plan", body)
     assert answer.status == 200, answer.body
-    assert answer.body["map_id"] == costmap.map.map_id
-    assert answer.body["cpgm_id"] == costmap.cpgm_id
+    assert answer.body["map_id"] == cpgm_map.map.map_id
+    assert answer.body["cpgm_id"] == cpgm_map.cpgm_id
     assert answer.body["path"]["cells"] == expected.cells.tolist()
     # Poses are cell centres: origin + (index + 0.5) * resolution.
     for (row, col), pose in zip(

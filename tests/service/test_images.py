@@ -38,9 +38,9 @@ def test_render_true_answers_the_cores_picture_of_the_plan(service: ServiceHandl
     png = base64.b64decode(rendered["png"])
     assert picture(png).shape == (rendered["height"], rendered["width"], 3)
     # Exactly what the core draws for the same CPGM and path.
-    costmap = costmap_of_small_grid()
-    result = cpgm.plan(costmap, (0, 0), (5, 7))
-    assert png == cpgm.render(costmap, result, scale=rendered["scale"])
+    cpgm_map = costmap_of_small_grid()
+    result = cpgm.plan(cpgm_map, (0, 0), (5, 7))
+    assert png == cpgm.render(cpgm_map, result, scale=rendered["scale"])
     assert rendered["layer"] == "zone"
     # Without render, no picture.
     assert "render" not in service.ask("http", "plan", plan_body()).body
@@ -57,8 +57,8 @@ def test_render_options_and_maps_pictures(service: ServiceHandle) -> None:
     rendered = answer.body["render"]
     # A bare 6 x 8 map at 5 px per cell (the largest whole scale within 40 px).
     assert (rendered["width"], rendered["height"], rendered["scale"]) == (40, 30, 5.0)
-    costmap = costmap_of_small_grid()
-    expected = cpgm.render(costmap, layer="probability", legend=False, scale=5)
+    cpgm_map = costmap_of_small_grid()
+    expected = cpgm.render(cpgm_map, layer="probability", legend=False, scale=5)
     assert base64.b64decode(rendered["png"]) == expected
 
 

@@ -112,8 +112,8 @@ def test_a_plans_answer_holds_the_plans_cells_and_poses() -> None:
     assert reply.ok, reply.body[:300]
     path = json.loads(reply.body)["path"]
     # The same plan in the core, written by the stdlib.
-    costmap = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(0.1))
-    result = cpgm.plan(costmap, (2, 2), (27, 37))
+    cpgm_map = cpgm.build_cpgm(occupancy, cpgm.Robot.circle(0.1))
+    result = cpgm.plan(cpgm_map, (2, 2), (27, 37))
     assert result.smoothed is not None
     assert path["cells"] == reference(result.cells.tolist())
     assert path["poses"] == reference(plain_poses(result.poses))

@@ -221,8 +221,8 @@ def test_a_plan_racing_updates_answers_on_a_whole_version(service: ServiceHandle
         (cpgm.OccupancyMap.from_grid(EMPTY, 0.1).map_id, EMPTY),
         (walled().map_id, walled().cells.tolist()),
     ):
-        costmap = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid(grid, 0.1), cpgm.Robot.circle(0.2))
-        paths[map_id] = cpgm.plan(costmap, START, GOAL).cells.tolist()
+        cpgm_map = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid(grid, 0.1), cpgm.Robot.circle(0.2))
+        paths[map_id] = cpgm.plan(cpgm_map, START, GOAL).cells.tolist()
     stop = threading.Event()
 
     def flip() -> None:
@@ -286,11 +286,11 @@ def test_a_path_is_validated_against_the_latest_version(
     stale = ask(service, transport, "paths/validate", body)
     assert stale.body["valid"] is False
     assert stale.body["map_version"] == 2
-    costmap = cpgm.with_obstacles(
+    cpgm_map = cpgm.with_obstacles(
         cpgm.build_cpgm(cpgm.OccupancyMap.from_grid(EMPTY, 0.1), cpgm.Robot.circle(0.2)),
         [cpgm.PolygonPatch(corners)],
     )
-    expected = cpgm.validate_path(costmap, poses=[(p["x"], p["y"]) for p in poses])
+    expected = cpgm.validate_path(cpgm_map, poses=[(p["x"], p["y"]) for p in poses])
     assert stale.body["invalid_indices"] == expected.invalid_indices.tolist()
     assert stale.body["first_invalid_index"] == expected.first_invalid
     assert stale.body["max_probability"] == 1.0

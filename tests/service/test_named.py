@@ -104,8 +104,8 @@ def test_a_durable_log_recovers_every_name_at_its_latest_version(tmp_path: Path)
         latest.parent_map_id,
     )
     with recovered.acquire("floor") as version:
-        costmap = recovered.costmap("floor", version, ROBOT, cpgm.CpgmParams())
-        assert costmap.map.map_id == latest.map_id
+        cpgm_map = recovered.costmap("floor", version, ROBOT, cpgm.CpgmParams())
+        assert cpgm_map.map.map_id == latest.map_id
     assert recovered.update("floor", wall(2)).version.version == 11
 
 

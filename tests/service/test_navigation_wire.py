@@ -129,8 +129,8 @@ def test_a_start_in_the_fatal_zone_may_step_out_when_allowed(
     service: ServiceHandle, transport: Transport
 ) -> None:
     robot = {"radius": 0.15}
-    costmap = core_map(0.15)
-    fatal = np.argwhere(costmap.zone == cpgm.Zone.FATAL)
+    cpgm_map = core_map(0.15)
+    fatal = np.argwhere(cpgm_map.zone == cpgm.Zone.FATAL)
     start = [int(v) for v in fatal[0]]
     body = plan_body(robot=robot, start={"cell": start}, goal={"cell": [5, 0]})
     assert_error(service.ask(transport, "plan", body), "START_BLOCKED", 422)
@@ -138,8 +138,8 @@ def test_a_start_in_the_fatal_zone_may_step_out_when_allowed(
     steps = allowed["metrics"]["fatal_steps"]
     assert steps >= 1
     cells = allowed["path"]["cells"]
-    assert all(costmap.zone[tuple(cell)] == cpgm.Zone.FATAL for cell in cells[:steps])
-    assert all(costmap.zone[tuple(cell)] < cpgm.Zone.FATAL for cell in cells[steps:])
+    assert all(cpgm_map.zone[tuple(cell)] == cpgm.Zone.FATAL for cell in cells[:steps])
+    assert all(cpgm_map.zone[tuple(cell)] < cpgm.Zone.FATAL for cell in cells[steps:])
 
 
 @pytest.mark.parametrize("transport", TRANSPORTS)

@@ -71,8 +71,10 @@ def test_a_rectangle_drawn_on_a_named_map_changes_the_path_to_the_apis(
     assert shown["path"]["cells"] != before["path"]["cells"]
     grid = np.zeros((HEIGHT, WIDTH), np.int8)
     grid[0:15, 28:32] = 1
-    costmap = cpgm.build_cpgm(cpgm.OccupancyMap.from_grid(grid, RESOLUTION), cpgm.Robot.circle(0.3))
-    assert own["map_id"] == costmap.map.map_id
+    cpgm_map = cpgm.build_cpgm(
+        cpgm.OccupancyMap.from_grid(grid, RESOLUTION), cpgm.Robot.circle(0.3)
+    )
+    assert own["map_id"] == cpgm_map.map.map_id
     check_path_pixels(viewer, own["path"]["cells"])
 
     # A polygon of free space over the wall's lower half opens the way again.

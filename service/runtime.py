@@ -13,8 +13,7 @@ import gc
 import logging
 import threading
 
-import cpgm
-from service import json_answers, json_lists
+from service import compiled
 from service.admission import Admission, BodyBudget
 from service.handler import PlanningService
 from service.metrics import ServiceMetrics
@@ -137,9 +136,7 @@ class ServiceRuntime:
     def warm_up(self) -> None:
         """Compile or load the kernels, recover the named maps, then start every transport.
         Blocking."""
-        cpgm.warmup()
-        json_lists.warm_up()
-        json_answers.warm_up()
+        compiled.warm_up()
         # Every acknowledged version is back before the service says it is ready: from
         # the shared store (the follower's first catch-up), else from CPGM_DATA_DIR.
         if self.follower is not None:

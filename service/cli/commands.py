@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 import cpgm
-from service import convert, json_lists
+from service import compiled, convert
 from service.cli import output
 from service.cli.arguments import build_parser
 from service.cli.failures import CliFailure, Exit
@@ -38,8 +38,7 @@ Written = tuple[str, bytes | None]
 def _kernels_ms() -> float:
     """Load (or compile) every kernel now, so that build_ms is the build alone [ms]."""
     started = time.perf_counter()
-    cpgm.warmup()
-    json_lists.warm_up()  # the body scanner is compiled code too
+    compiled.warm_up()
     return (time.perf_counter() - started) * 1e3
 
 

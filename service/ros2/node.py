@@ -721,11 +721,14 @@ class Ros2Node:
                     log.warning(
                         "ros2: map message refused", extra={"kind": kind, "error": str(exc)}
                     )
-            if message is not None:
-                self._put(message)
-            limit = self._admission.settings.max_patches
-            for first in range(0, len(patches), limit):
-                self._patch(patches[first : first + limit])
+            try:
+                if message is not None:
+                    self._put(message)
+                limit = self._admission.settings.max_patches
+                for first in range(0, len(patches), limit):
+                    self._patch(patches[first : first + limit])
+            except Exception:  # a bug here must not end the robot's map source for good
+                log.exception("ros2: a map message failed; the next one is taken as usual")
 
     def _check_size(self, kind: str, payload: bytes) -> None:
         limit = self._admission.settings.max_body_bytes
@@ -803,7 +806,7 @@ class Ros2Node:
             "ros2: map taken",
             extra={
                 "map_id": self._map_id,
-                "name": self.settings.map_name,
+                "map_name": self.settings.map_name,
                 "version": answer.get("version"),
             },
         )

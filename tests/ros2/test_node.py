@@ -8,6 +8,7 @@ compared with the HTTP API's for the same map and goal.
 
 from __future__ import annotations
 
+import logging
 import re
 import threading
 from collections.abc import Iterator
@@ -422,3 +423,18 @@ def test_bad_planner_settings_fail_at_start(
     runtime = stack.service.runtime
     with pytest.raises(ValueError, match=re.escape(says)):
         Ros2Node(stack.session, runtime.admission, Ros2Settings(planners=planners))
+
+
+def test_every_map_is_taken_with_info_logging_on(
+    messages: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    """`cpgm serve` logs at INFO: the map thread logs each map it takes and goes on."""
+    caplog.set_level(logging.INFO, logger="cpgm.ros2")
+    with ros_stack(messages) as stack:
+        grid = walled_map()
+        publish_map(stack, grid, 0.1)
+        grid[0, 0] = 100
+        publish_map(stack, grid, 0.1)  # the thread is still there to take it
+    taken = [r for r in caplog.records if r.getMessage() == "ros2: map taken"]
+    assert len(taken) >= 2
+    assert all(getattr(r, "map_name", None) == "map" for r in taken)

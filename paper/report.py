@@ -705,10 +705,14 @@ def _verdict_limits(c: _Claims) -> list[list[str]]:
             "section 5",
             f'"{limits[1]}"',
             "—",
-            "nothing here moves",
-            "**Holds here too, untested.** A search plans on one CPGM, built from one map; an "
-            "obstacle that moves needs a new map, a new CPGM and a new search. No experiment on "
-            "this page has a moving obstacle.",
+            "nothing on this page moves; the service's live maps: docs/api.md",
+            "**Holds for the method; the service answers it in part, untested here.** The "
+            "paper's search plans on one CPGM built from one map. The service keeps named maps "
+            "with versions: an update patches the CPGM where it changed instead of rebuilding "
+            "it, a plan may carry obstacles of its own (another robot), and a path can be "
+            "checked again on the newest version (docs/api.md, Live maps; their cost in "
+            "docs/benchmarks.md). It still plans on a snapshot: a moving obstacle is followed by "
+            "an update and a new plan, never predicted. No experiment on this page moves.",
         ]
     )
     model = _changes(view, "method-model", "traditional-model", "expanded")

@@ -12,7 +12,7 @@ import dataclasses
 import math
 import time
 from collections.abc import Iterable, Sequence
-from typing import Literal, cast
+from typing import Any, Literal, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -33,6 +33,7 @@ __all__ = [
     "map_from_image",
     "map_info_to_wire",
     "map_listing_to_wire",
+    "map_server_fields",
     "maps_to_wire",
     "metrics_to_wire",
     "named_info_to_wire",
@@ -56,6 +57,19 @@ __all__ = [
 
 def _origin(origin: models.Origin) -> cpgm.Pose2D:
     return cpgm.Pose2D(origin.x, origin.y, origin.yaw)
+
+
+def map_server_fields(settings: cpgm.MapServerSettings) -> dict[str, Any]:
+    """A map_server YAML's settings as the fields of ``models.MapFileSettings``."""
+    x, y, yaw = settings.origin
+    return {
+        "resolution": settings.resolution,
+        "origin": {"x": x, "y": y, "yaw": yaw},
+        "negate": settings.negate,
+        "occupied_thresh": settings.occupied_thresh,
+        "free_thresh": settings.free_thresh,
+        "mode": settings.mode,
+    }
 
 
 def occupancy_from_wire(

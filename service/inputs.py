@@ -35,7 +35,7 @@ from python_multipart.multipart import MultipartParser, parse_options_header
 import cpgm
 from cpgm.checkpoint import Checkpoint
 from service import models, work
-from service.convert import map_from_image
+from service.convert import map_from_image, map_server_fields
 from service.errors import (
     PayloadTooLarge,
     RequestValidationError,
@@ -264,15 +264,7 @@ def _yaml_settings(part: bytes, max_bytes: int, check: Checkpoint) -> cpgm.MapSe
         )
     text = _text(part, "yaml")
     _, settings = cpgm.parse_map_yaml(text, "the yaml part", max_chars=max_bytes, check=check)
-    x, y, yaw = settings.origin
-    fields = {
-        "resolution": settings.resolution,
-        "origin": {"x": x, "y": y, "yaw": yaw},
-        "negate": settings.negate,
-        "occupied_thresh": settings.occupied_thresh,
-        "free_thresh": settings.free_thresh,
-        "mode": settings.mode,
-    }
+    fields = map_server_fields(settings)
     try:
         models.MapFileSettings.model_validate(fields)
     except pydantic.ValidationError as exc:

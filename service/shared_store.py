@@ -570,7 +570,7 @@ class SharedStore:
         await self._op("put_grid", put)
 
     async def aget_grid(self, map_id: str) -> bytes | None:
-        """The stored bytes of ``map_id`` (unverified: see :meth:`aload_map`), or ``None``."""
+        """The stored bytes of ``map_id`` (unverified: see :meth:`load_map`), or ``None``."""
         _check_map_id(map_id)
         key = self._key("grid", map_id)
         bound = self._grid_bound
@@ -595,17 +595,6 @@ class SharedStore:
         if self.metrics is not None:
             self.metrics.store_lookups.labels("miss" if blob is None else "hit").inc()
         return blob
-
-    async def aload_map(self, map_id: str) -> cpgm.OccupancyMap | None:
-        """The map ``map_id`` from the store, verified against its id, or ``None``."""
-        blob = await self.aget_grid(map_id)
-        if blob is None:
-            return None
-        started = time.perf_counter()
-        occupancy = self.decode(blob, map_id)
-        if self.metrics is not None:
-            self.metrics.store_seconds.labels("decode_grid").observe(time.perf_counter() - started)
-        return occupancy
 
     def decode(self, blob: bytes, map_id: str) -> cpgm.OccupancyMap:
         """``blob`` as the map ``map_id``; :class:`StoreCorrupt` when it is not that map."""

@@ -104,15 +104,7 @@ def _read_map_file(args: argparse.Namespace, usage: Callable[[str], NoReturn]) -
             f"{path.name} names the image {image_name}, which cannot be read "
             f"({exc.strerror or exc}; the path is relative to the YAML's folder)",
         ) from None
-    x, y, yaw = settings.origin
-    from_file = {
-        "resolution": settings.resolution,
-        "origin": {"x": x, "y": y, "yaw": yaw},
-        "negate": settings.negate,
-        "occupied_thresh": settings.occupied_thresh,
-        "free_thresh": settings.free_thresh,
-        "mode": settings.mode,
-    }
+    from_file = convert.map_server_fields(settings)
     overrides.update(_map_server_options(args).values())
     return MapFile(
         {**from_file, **overrides}, frozenset(from_file) - set(overrides), str(path), image=image

@@ -73,8 +73,10 @@ class GoalField:
         """What a field must be built for to answer a plan to ``goal`` with ``params``: the
         CPGM, the goal, the weights, the moves, corner cutting, the fatal-zone exit and
         (a blocked goal) the squared radius of the passable cells a path ends at. The
-        heuristic, ``gamma`` and the limits do not matter: a field's paths are cheapest."""
-        row, col = int(goal[0]), int(goal[1])
+        heuristic, ``gamma`` and the limits do not matter: a field's paths are cheapest.
+
+        Raises :class:`~cpgm.errors.GoalOutOfBounds` for a goal outside the grid."""
+        row, col = check_cell(cpgm_map, goal, "goal")
         escape = bool(params.allow_start_in_fatal)
         return (
             cpgm_map.cpgm_id,

@@ -20,6 +20,7 @@ from cpgm import (
     Cpgm,
     GoalBlocked,
     GoalField,
+    GoalOutOfBounds,
     Heuristic,
     NoPath,
     OccupancyMap,
@@ -147,6 +148,19 @@ def test_a_field_serves_only_the_parameters_it_was_built_for() -> None:
     result = plan(c, (0, 0), (11, 19), PlannerParams(mu1=0.5, mu2=0.5), goal_fields=[field])
     assert not result.metrics.goal_field
     assert result.metrics.expanded > 0
+
+
+@pytest.mark.parametrize("goal", [(12, 0), (0, 20), (-1, 0), (0, -1), (2**40, 2**40)])
+def test_a_goal_outside_the_grid_is_refused_as_a_plan_refuses_it(goal: tuple[int, int]) -> None:
+    c, params = corridor()
+    height, width = c.shape
+    assert not (0 <= goal[0] < height and 0 <= goal[1] < width)
+    with pytest.raises(GoalOutOfBounds):
+        plan(c, (0, 0), goal, params)
+    with pytest.raises(GoalOutOfBounds):
+        GoalField.key(c, goal, params)
+    with pytest.raises(GoalOutOfBounds):
+        build_goal_field(c, goal, params)
 
 
 def test_via_points_search_their_legs_and_follow_the_field_to_the_goal() -> None:

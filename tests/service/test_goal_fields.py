@@ -123,6 +123,9 @@ def test_goal_fields_are_refused_like_plans_goals_and_over_their_limit(
     assert details == {"goal_fields": 3, "max_goal_fields": 2}
     outside = maps_request(goal_fields=[{"x": 100.0, "y": 0.5}])
     assert_error(handle.ask("http", "maps", outside), "GOAL_OUT_OF_BOUNDS", 422)
+    for cell in ([100, 0], [0, 100], [-1, 0], [2**40, 2**40]):  # past every edge: the fuzzer's
+        beyond = maps_request(goal_fields=[{"cell": cell}])
+        assert_error(handle.ask("http", "maps", beyond), "GOAL_OUT_OF_BOUNDS", 422)
     shelf = maps_request(goal_fields=[{"cell": [10, 20]}])  # on a shelf, no tolerance
     assert_error(handle.ask("http", "maps", shelf), "GOAL_BLOCKED", 422)
     with_yaw = maps_request(goal_fields=[{"cell": [0, 0], "yaw": 1.0}])

@@ -171,14 +171,18 @@ def test_the_pages_render_in_a_browser_that_reaches_no_other_host(tmp_path: Path
             page.on(
                 "requestfailed", lambda request: failures.append(f"{request.url} {request.failure}")
             )
-            page.goto(urljoin(server.url, "/docs"))
+            # Chromium asks for the favicon on its own time, after the load: leaving the
+            # page before its answer (a loaded machine) would abort it and count as failed.
+            with page.expect_response(lambda response: "favicon" in response.url, timeout=WAIT_MS):
+                page.goto(urljoin(server.url, "/docs"))
             page.wait_for_function(
                 f"document.querySelectorAll('.opblock').length >= {operations}", timeout=WAIT_MS
             )
             # Leaving the page with a request in flight (the favicon, on a loaded
             # machine) would abort it and count as a failed request.
             page.wait_for_load_state("networkidle", timeout=WAIT_MS)
-            page.goto(urljoin(server.url, "/redoc"))
+            with page.expect_response(lambda response: "favicon" in response.url, timeout=WAIT_MS):
+                page.goto(urljoin(server.url, "/redoc"))
             page.locator("h2", has_text="Plan a path on a collision probability grid map").wait_for(
                 timeout=WAIT_MS
             )

@@ -165,9 +165,12 @@ def _rounds(until: float, run_round: Callable[[], None]) -> None:
 
 
 def _hypothesis(examples: int) -> settings:
-    # No shrinking: a violation is recorded (not raised), and the run goes on.
+    # No shrinking: a violation is recorded (not raised), and the run goes on. Never
+    # derandomized, though hypothesis's "ci" profile (loaded wherever CI is set) is: every
+    # round would draw the same examples, and a route missed once would be missed always.
     return settings(
         max_examples=examples,
+        derandomize=False,
         deadline=None,
         database=None,
         phases=(Phase.generate,),

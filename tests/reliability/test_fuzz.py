@@ -11,8 +11,10 @@ import os
 from collections.abc import Iterator
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from tests.reliability.fuzz import SHARES, FuzzReport, fuzzed_service, run
+from tests.reliability.fuzz import SHARES, FuzzReport, _hypothesis, fuzzed_service, run
 from tests.support.live import LiveServer
 
 TIME_BOX_S = float(os.environ.get("CPGM_FUZZ_S", "90"))
@@ -50,3 +52,22 @@ def test_every_zenoh_key_and_attachment_gets_a_counted_reply(fuzzed: LiveServer)
     report = run(fuzzed, {"zenoh": TIME_BOX_S * SHARES["zenoh"]})
     assert len(report.cases) == 6  # every queryable
     assert _problems(report, fuzzed) == []
+
+
+def test_each_round_draws_new_examples_even_under_the_ci_profile() -> None:
+    drawn: list[set[int]] = []
+    previous = settings.get_current_profile_name()
+    settings.load_profile("ci")  # what hypothesis loads by itself wherever CI is set
+    try:
+
+        @given(st.integers(0, 2**62))
+        @_hypothesis(5)
+        def one_round(value: int) -> None:
+            drawn[-1].add(value)
+
+        for _ in range(2):
+            drawn.append(set())
+            one_round()
+    finally:
+        settings.load_profile(previous)
+    assert drawn[0] != drawn[1]

@@ -711,7 +711,7 @@ def _verdict_limits(c: _Claims) -> list[list[str]]:
             "with versions: an update patches the CPGM where it changed instead of rebuilding "
             "it, a plan may carry obstacles of its own (another robot), and a path can be "
             "checked again on the newest version (docs/api.md, Live maps; their cost in "
-            "docs/benchmarks-round3.md). It still plans on a snapshot: a moving obstacle is "
+            "docs/benchmarks.md). It still plans on a snapshot: a moving obstacle is "
             "followed by an update and a new plan, never predicted. No experiment on this page "
             "moves.",
         ]

@@ -171,18 +171,20 @@ def test_the_pages_render_in_a_browser_that_reaches_no_other_host(tmp_path: Path
             page.on(
                 "requestfailed", lambda request: failures.append(f"{request.url} {request.failure}")
             )
-            # Chromium asks for the favicon on its own time, after the load: leaving the
-            # page before its answer (a loaded machine) would abort it and count as failed.
-            with page.expect_response(lambda response: "favicon" in response.url, timeout=WAIT_MS):
-                page.goto(urljoin(server.url, "/docs"))
+
+            def open_page(path: str) -> None:
+                # Chromium asks for the favicon on its own time, after the load: leaving the
+                # page before its answer (a loaded machine) would abort it and count as failed.
+                with page.expect_response(lambda answer: "favicon" in answer.url, timeout=WAIT_MS):
+                    page.goto(urljoin(server.url, path))
+
+            open_page("/docs")
             page.wait_for_function(
                 f"document.querySelectorAll('.opblock').length >= {operations}", timeout=WAIT_MS
             )
-            # Leaving the page with a request in flight (the favicon, on a loaded
-            # machine) would abort it and count as a failed request.
+            # Likewise for any other request still in flight.
             page.wait_for_load_state("networkidle", timeout=WAIT_MS)
-            with page.expect_response(lambda response: "favicon" in response.url, timeout=WAIT_MS):
-                page.goto(urljoin(server.url, "/redoc"))
+            open_page("/redoc")
             page.locator("h2", has_text="Plan a path on a collision probability grid map").wait_for(
                 timeout=WAIT_MS
             )

@@ -43,7 +43,8 @@ __all__ = [
 JSON = "application/json"
 
 
-def _runtime(request: Request) -> ServiceRuntime:
+async def _runtime(request: Request) -> ServiceRuntime:
+    # async: FastAPI runs a plain ``def`` dependency on its thread pool, a thread hop per request.
     runtime: ServiceRuntime = request.app.state.runtime
     return runtime
 

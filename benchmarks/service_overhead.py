@@ -586,9 +586,9 @@ def _writer(section: Section, m: maps.BenchMap, calls: int) -> None:
         table.rows.append([name, fmt_ms(stat(values)), "" if "before" in name else fmt_ratio(gain)])
     table.notes.append(
         f"Same bytes from both: {'yes' if same else 'NO'}. The compiled writer "
-        "(`service/json_answers.py`) has pydantic-core write the poses' floats as one list "
-        "of lists (the same number text as before) and a numba pass make them objects; "
-        "numba writes the cells."
+        "(`service/json_answers.py`) has orjson write the poses' array as one list of lists "
+        "(the same number text as pydantic-core's, with no Python float per number) and a "
+        "numba pass make them objects; numba writes the cells."
     )
     section.tables.append(table)
     section.raw["writer_seconds"] = samples

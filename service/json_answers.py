@@ -3,10 +3,11 @@
 A plan's answer holds a pose object per path cell (``{"x": .., "y": .., "yaw": ..}``),
 twice with the smoothed path: built as Python dicts, then serialized, they were most
 of what the service added to a 1000-pose plan (a profile of the handler: ~0.9 ms
-building the dicts and their floats, ~1.1 ms serializing them). Here the poses'
-floats are written by pydantic-core's serializer (the one that writes the rest of the
-answer, so every number is the very same text as before) as one ``[[x,y,yaw],...]``
-list, and a compiled pass turns each ``[x,y,yaw]`` into ``{"x":x,"y":y,"yaw":yaw}``.
+building the dicts and their floats, ~1.1 ms serializing them). Here orjson writes the
+poses' array as one ``[[x,y,yaw],...]`` list straight from its doubles (the shortest
+text that reads back to the same double, as pydantic-core writes the rest of the
+answer: the same bytes, and no Python float per number), and a compiled pass, without
+the GIL, turns each ``[x,y,yaw]`` into ``{"x":x,"y":y,"yaw":yaw}``.
 
 A pose list goes into an answer as a :class:`Fragment`; :func:`to_json` serializes
 the answer with a placeholder for each fragment (a string carrying a random per-process
@@ -21,6 +22,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import orjson
 import pydantic_core
 from numba import njit
 
@@ -29,6 +31,7 @@ __all__ = ["Fragment", "cells_json", "poses_json", "to_json", "warm_up"]
 _TOKEN = secrets.token_hex(16)
 _PLACEHOLDER = f'"{_TOKEN}"'.encode()
 _KEYS = (b'{"x":', b',"y":', b',"yaw":')
+_NUMPY = orjson.OPT_SERIALIZE_NUMPY
 
 
 class Fragment:
@@ -129,7 +132,8 @@ def cells_json(cells: npt.NDArray[np.int64]) -> Fragment:
 
 def poses_json(poses: npt.NDArray[np.float64]) -> Fragment:
     """``(N, 3)`` poses ``x, y, yaw`` as the answer's list of pose objects."""
-    lists = pydantic_core.to_json(poses.tolist(), inf_nan_mode="null")
+    # Non-finite numbers come out as null, as inf_nan_mode="null" writes them in to_json.
+    lists = orjson.dumps(np.ascontiguousarray(poses, np.float64), option=_NUMPY)
     if poses.shape[0] == 0:
         return Fragment(lists)
     written = _objects(np.frombuffer(lists, np.uint8), poses.shape[0], _OPEN, _Y, _YAW)

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import pydantic_core
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -51,6 +52,17 @@ def test_poses_parse_to_the_same_doubles_as_the_stdlibs_json(poses: Any) -> None
             if math.isfinite(v):
                 assert math.copysign(1.0, pose[key]) == math.copysign(1.0, v)
                 assert pose[key].hex() == v.hex()
+
+
+@settings(max_examples=200, deadline=None)
+@given(hnp.arrays(np.float64, st.tuples(st.integers(0, 40), st.just(3))))
+def test_poses_numbers_are_the_text_the_rest_of_the_answer_has(poses: Any) -> None:
+    # One answer, one way of writing a number: the poses' floats are the very text that
+    # pydantic-core writes for every other float of the answer (metrics, goal_reached).
+    text = json_answers.poses_json(poses).text
+    as_lists = text.replace(b'{"x":', b"[").replace(b',"y":', b",").replace(b',"yaw":', b",")
+    as_lists = as_lists.replace(b"}", b"]")
+    assert as_lists == pydantic_core.to_json(poses.tolist(), inf_nan_mode="null")
 
 
 def test_poses_of_every_magnitude_and_no_pose() -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import http.client
 import json
+import re
 import sys
 import threading
 import time
@@ -64,6 +65,21 @@ def main(argv: list[str]) -> int:
     return _run([_http_sender(target, body) for _ in range(threads)], window_s)
 
 
+_SEARCH_MS = re.compile(rb'"search_ms":(-?[0-9.eE+-]+)')
+
+
+def _search_ms(answer: bytes) -> float:
+    """The answer's ``metrics.search_ms``, read without parsing the rest of it.
+
+    The clients share the server's two cores: parsing every 91 kB answer cost them
+    more CPU per plan than the server's own search, and took it from the server.
+    """
+    found = _SEARCH_MS.search(answer)
+    if found is None:
+        raise RuntimeError(f"an answer without metrics.search_ms: {answer[:200]!r}")
+    return float(found.group(1))
+
+
 def _run(senders: list[Callable[[], bytes]], window_s: float) -> int:
     """Every sender on its own thread for one window; prints the figures."""
     threads = len(senders)
@@ -90,9 +106,8 @@ def _run(senders: list[Callable[[], bytes]], window_s: float) -> int:
         go.wait()
         try:
             while time.perf_counter() < window[1]:
-                answer = json.loads(send())
+                search_ms[index] += _search_ms(send())
                 counts[index] += 1
-                search_ms[index] += answer["metrics"]["search_ms"]
         except Exception as exc:  # reported below: a window with a failure counts for nothing
             failures.append(exc)
 

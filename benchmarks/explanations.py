@@ -138,6 +138,34 @@ def _outside_share(transport: str) -> Explain:
     return explain
 
 
+def _two_workers(transport: str) -> Explain:
+    """Why a second worker adds what it adds: the machine's cores, and the GIL."""
+
+    def explain(sections: Mapping[str, Section]) -> str:
+        service = sections.get("service")
+        runs = None if service is None else service.raw.get("two_workers")
+        if runs is None or f"{transport} 1 cores_busy" not in runs:
+            return "see the service table."
+
+        def median(workers: int, field: str) -> float:
+            return stat(runs[f"{transport} {workers} {field}"]).median
+
+        busy, server, search = (median(1, f) for f in ("cores_busy", "server_cpu_ms", "search_ms"))
+        clients = median(1, "client_cpu_ms")
+        return (
+            f"with 1 worker, server and clients already keep {busy:.2f} of the machine's 2 "
+            f"cores busy ({server:.2f} ms of the server's CPU per plan, of which {search:.2f} "
+            f"ms is the search, and {clients:.2f} ms of the clients'), so a second worker can "
+            f"add at most {2 / busy:.2f}x from the machine. And only the searches and the path "
+            "kernels run without the GIL: with the rest of the server's CPU (event loop, "
+            "handler, answer) under it, a second worker could add at most "
+            f"{server / max(server - search, 1e-9):.2f}x on any number of cores. With 2 "
+            f"workers the server used {median(2, 'server_cpu_ms'):.2f} ms per plan."
+        )
+
+    return explain
+
+
 def _gil(_sections: Mapping[str, Section]) -> str:
     return (
         "the plans release the GIL only inside the kernels; the rest of cpgm.plan "
@@ -276,6 +304,8 @@ EXPLANATIONS: dict[str, Explain] = {
     "service.zenoh-adds": _transport_share("zenoh query cpgm/plan"),
     "service.http-outside-search": _outside_share("HTTP POST /plan"),
     "service.zenoh-outside-search": _outside_share("zenoh query cpgm/plan"),
+    "service.two-workers-http": _two_workers("http"),
+    "service.two-workers-zenoh": _two_workers("zenoh"),
 }
 """Target id -> the paragraph printed when that target is missed."""
 

@@ -1,17 +1,20 @@
 """Clients in a process of their own: threads sending one plan request for a time window.
 
-``python -m benchmarks.plan_clients http|zenoh TARGET BODY_FILE THREADS WINDOW_S``
+``python -m benchmarks.plan_clients http|zenoh TARGET BODY_FILE THREADS WINDOW_S [SERVER_PID]``
 (``TARGET`` an HTTP base URL or a zenoh endpoint) warms each thread's connection up,
 then has every thread send the request for ``WINDOW_S`` seconds from the same instant
-and prints one JSON line: the plans answered, the window measured and the summed
-``metrics.search_ms``. Run by :mod:`benchmarks.service_overhead`, so
-that no client shares the server's interpreter (nor the benchmark's).
+and prints one JSON line: the plans answered, the window measured, the summed
+``metrics.search_ms``, and the CPU seconds that this process and the server (its
+``/proc`` entry, when ``SERVER_PID`` is given) spent in that window. Run by
+:mod:`benchmarks.service_overhead`, so that no client shares the server's interpreter
+(nor the benchmark's).
 """
 
 from __future__ import annotations
 
 import http.client
 import json
+import os
 import re
 import sys
 import threading
@@ -55,14 +58,22 @@ def _zenoh_sender(session: zenoh.Session, body: bytes) -> Callable[[], bytes]:
     return send
 
 
+def process_cpu_s(pid: int) -> float:
+    """CPU seconds (user + system, every thread) that process ``pid`` has used so far."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def main(argv: list[str]) -> int:
-    transport, target, body_file, threads_arg, window_arg = argv
+    transport, target, body_file, threads_arg, window_arg, *server = argv
     body = Path(body_file).read_bytes()
     threads, window_s = int(threads_arg), float(window_arg)
+    server_pid = int(server[0]) if server else None
     if transport == "zenoh":
         with zenoh.open(zenoh_config(target)) as session:
-            return _run([_zenoh_sender(session, body) for _ in range(threads)], window_s)
-    return _run([_http_sender(target, body) for _ in range(threads)], window_s)
+            senders = [_zenoh_sender(session, body) for _ in range(threads)]
+            return _run(senders, window_s, server_pid)
+    return _run([_http_sender(target, body) for _ in range(threads)], window_s, server_pid)
 
 
 _SEARCH_MS = re.compile(rb'"search_ms":(-?[0-9.eE+-]+)')
@@ -80,8 +91,12 @@ def _search_ms(answer: bytes) -> float:
     return float(found.group(1))
 
 
-def _run(senders: list[Callable[[], bytes]], window_s: float) -> int:
+def _run(senders: list[Callable[[], bytes]], window_s: float, server_pid: int | None) -> int:
     """Every sender on its own thread for one window; prints the figures."""
+
+    def cpu_now() -> tuple[float, float]:
+        return time.process_time(), 0.0 if server_pid is None else process_cpu_s(server_pid)
+
     threads = len(senders)
     counts = [0] * threads
     search_ms = [0.0] * threads
@@ -120,6 +135,7 @@ def _run(senders: list[Callable[[], bytes]], window_s: float) -> int:
         window[1] = window[0] + window_s
     except threading.BrokenBarrierError:
         pass
+    cpu_start = cpu_now()
     go.set()
     for worker in workers:
         worker.join()
@@ -127,7 +143,15 @@ def _run(senders: list[Callable[[], bytes]], window_s: float) -> int:
         print(f"plan clients failed: {failures[0]!r}", file=sys.stderr)
         return 1
     seconds = time.perf_counter() - window[0]
-    print(json.dumps({"plans": sum(counts), "seconds": seconds, "search_ms": sum(search_ms)}))
+    client_end, server_end = cpu_now()
+    figures = {
+        "plans": sum(counts),
+        "seconds": seconds,
+        "search_ms": sum(search_ms),
+        "client_cpu_s": client_end - cpu_start[0],
+        "server_cpu_s": None if server_pid is None else server_end - cpu_start[1],
+    }
+    print(json.dumps(figures))
     return 0
 
 

@@ -22,6 +22,7 @@ connections for 10 s, POST /plan on a cached 64x64 map, next to GET /healthz
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import gc
 import http.client
 import json
@@ -600,11 +601,30 @@ SCALING_CLIENTS = 4
 """Client threads (in one process of their own) sending plans to a replica."""
 
 
-def _client_rate(transport: str, target: str, body_file: Path, window_s: float) -> float:
-    """Plans/s answered to :data:`SCALING_CLIENTS` threads of a client process."""
+@dataclasses.dataclass(frozen=True)
+class ClientWindow:
+    """One window of :data:`SCALING_CLIENTS` client threads against one replica."""
+
+    rate: float
+    """Plans/s answered."""
+    server_cpu_ms: float
+    """The server process's CPU per plan answered [ms], every thread."""
+    client_cpu_ms: float
+    """The client process's CPU per plan answered [ms]."""
+    cores_busy: float
+    """Server and clients' CPU over the window's length: how much of the machine they held."""
+    search_ms: float
+    """The answers' own ``metrics.search_ms`` per plan [ms]: the searches' share of the server's."""
+
+
+def _client_rate(
+    transport: str, server: ServeProcess, body_file: Path, window_s: float
+) -> ClientWindow:
+    """What :data:`SCALING_CLIENTS` threads of a client process got from ``server``."""
+    target = server.url if transport == "http" else server.endpoint
     command = [
         sys.executable, "-m", "benchmarks.plan_clients", transport, target, str(body_file),
-        str(SCALING_CLIENTS), f"{window_s:g}",
+        str(SCALING_CLIENTS), f"{window_s:g}", str(server.process.pid),
     ]  # fmt: skip
     done = subprocess.run(
         command, cwd=ROOT, capture_output=True, text=True, timeout=window_s + 120, check=False
@@ -612,11 +632,20 @@ def _client_rate(transport: str, target: str, body_file: Path, window_s: float) 
     if done.returncode != 0:
         raise RuntimeError(f"plan clients failed: {done.stderr.strip()[-500:]}")
     figures = json.loads(done.stdout.strip().splitlines()[-1])
-    return float(figures["plans"]) / float(figures["seconds"])
+    plans, seconds = int(figures["plans"]), float(figures["seconds"])
+    server_s, client_s = float(figures["server_cpu_s"]), float(figures["client_cpu_s"])
+    return ClientWindow(
+        rate=plans / seconds,
+        server_cpu_ms=1e3 * server_s / plans,
+        client_cpu_ms=1e3 * client_s / plans,
+        cores_busy=(server_s + client_s) / seconds,
+        search_ms=float(figures["search_ms"]) / plans,
+    )
 
 
 ScalingRuns = dict[str, list[float]]
-"""``"<transport> <workers>"`` and ``"calibration <processes>"``: one rate a round."""
+"""``"<transport> <workers>"`` and ``"calibration <processes>"``: one rate a round;
+``"<transport> <workers> <ClientWindow field>"``: the window's CPU figures."""
 
 
 def _scaling_rounds(
@@ -630,9 +659,11 @@ def _scaling_rounds(
             for transport in ("http", "zenoh"):
                 for workers in order:
                     server, body_file = replicas[workers]
-                    target = server.url if transport == "http" else server.endpoint
-                    rate = _client_rate(transport, target, body_file, window_s)
-                    runs.setdefault(f"{transport} {workers}", []).append(rate)
+                    window = _client_rate(transport, server, body_file, window_s)
+                    runs.setdefault(f"{transport} {workers}", []).append(window.rate)
+                    for field in ("server_cpu_ms", "client_cpu_ms", "cores_busy", "search_ms"):
+                        key = f"{transport} {workers} {field}"
+                        runs.setdefault(key, []).append(getattr(window, field))
             for processes in order:
                 rate = process_rate(pool, processes, min(window_s, 2.0))
                 runs.setdefault(f"calibration {processes}", []).append(rate)
@@ -665,14 +696,25 @@ def _scaling(section: Section, config: Config, m: maps.BenchMap) -> None:
     table = Table(
         f"One replica, 1 worker vs 2: plans/s on {m.name} (gamma = 1, 1000-pose answers), "
         f"{SCALING_CLIENTS} client threads in another process, {window_s:g} s windows",
-        ["transport", "1 worker", "2 workers", "2 vs 1", "calibration 2 vs 1 processes"],
-    )
+        [
+            "transport", "1 worker", "2 workers", "2 vs 1", "calibration 2 vs 1 processes",
+            "server CPU ms / plan, 1 / 2 workers", "clients' CPU ms / plan",
+            "cores busy, 1 / 2 workers",
+        ],
+    )  # fmt: skip
+
+    def both(transport: str, field: str, digits: int) -> str:
+        one, two = (stat(runs[f"{transport} {w} {field}"]).median for w in (1, 2))
+        return f"{one:.{digits}f} / {two:.{digits}f}"
+
     for transport in ("http", "zenoh"):
         one, two = runs[f"{transport} 1"], runs[f"{transport} 2"]
         scaling = paired_ratio(two, one)
+        clients = stat(runs[f"{transport} 1 client_cpu_ms"] + runs[f"{transport} 2 client_cpu_ms"])
         table.rows.append([
             transport, f"{stat(one).median:.0f}", f"{stat(two).median:.0f}",
-            fmt_ratio(scaling), fmt_ratio(calibration),
+            fmt_ratio(scaling), fmt_ratio(calibration), both(transport, "server_cpu_ms", 2),
+            f"{clients.median:.2f}", both(transport, "cores_busy", 2),
         ])  # fmt: skip
         section.target(
             f"service.two-workers-{transport}",
@@ -684,7 +726,11 @@ def _scaling(section: Section, config: Config, m: maps.BenchMap) -> None:
     table.notes.append(
         "Ratios are medians of per-round ratios (rounds alternate which replica goes "
         "first); the calibration is a compiled busy loop in 1 and 2 processes in the same "
-        "rounds (`benchmarks/threads.py`). Server, clients and benchmark share the machine."
+        "rounds (`benchmarks/threads.py`). Server, clients and benchmark share the machine. "
+        "CPU is per plan answered in the window, the server's from its /proc entry (every "
+        "thread: event loop, zenoh, workers, kernels), the clients' from their own process; "
+        "cores busy is both over the window. The clients read each answer's search_ms "
+        "without parsing the rest, to leave the server as much of the machine as they can."
     )
     section.tables.append(table)
 

@@ -28,7 +28,7 @@ from cpgm_client import zenoh_config
 
 __all__ = ["main"]
 
-_WARMUP_CALLS = 5
+WARMUP_CALLS = 5
 
 
 def _http_sender(url: str, body: bytes) -> Callable[[], bytes]:
@@ -108,7 +108,7 @@ def _run(senders: list[Callable[[], bytes]], window_s: float, server_pid: int | 
     def run(index: int) -> None:
         send = senders[index]
         try:
-            for _ in range(_WARMUP_CALLS):
+            for _ in range(WARMUP_CALLS):
                 send()
         except Exception as exc:
             failures.append(exc)

@@ -22,7 +22,6 @@ connections for 10 s, POST /plan on a cached 64x64 map, next to GET /healthz
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import gc
 import http.client
 import json
@@ -601,7 +600,7 @@ SCALING_CLIENTS = 4
 """Client threads (in one process of their own) sending plans to a replica."""
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclass(frozen=True)
 class ClientWindow:
     """One window of :data:`SCALING_CLIENTS` client threads against one replica."""
 

@@ -4,8 +4,8 @@
 (``TARGET`` an HTTP base URL or a zenoh endpoint) warms each thread's connection up,
 then has every thread send the request for ``WINDOW_S`` seconds from the same instant
 and prints one JSON line: the plans answered, the window measured, the summed
-``metrics.search_ms``, and the CPU seconds that this process and the server (its
-``/proc`` entry, when ``SERVER_PID`` is given) spent in that window. Run by
+``metrics.search_ms``, and the CPU seconds that this process and the server (by
+psutil, when ``SERVER_PID`` is given) spent in that window. Run by
 :mod:`benchmarks.service_overhead`, so that no client shares the server's interpreter
 (nor the benchmark's).
 """
@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import http.client
 import json
-import os
 import re
 import sys
 import threading
@@ -23,6 +22,7 @@ import urllib.parse
 from collections.abc import Callable
 from pathlib import Path
 
+import psutil
 import zenoh
 from cpgm_client import zenoh_config
 
@@ -58,12 +58,6 @@ def _zenoh_sender(session: zenoh.Session, body: bytes) -> Callable[[], bytes]:
     return send
 
 
-def process_cpu_s(pid: int) -> float:
-    """CPU seconds (user + system, every thread) that process ``pid`` has used so far."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
 def main(argv: list[str]) -> int:
     transport, target, body_file, threads_arg, window_arg, *server = argv
     body = Path(body_file).read_bytes()
@@ -94,8 +88,13 @@ def _search_ms(answer: bytes) -> float:
 def _run(senders: list[Callable[[], bytes]], window_s: float, server_pid: int | None) -> int:
     """Every sender on its own thread for one window; prints the figures."""
 
+    server = None if server_pid is None else psutil.Process(server_pid)
+
     def cpu_now() -> tuple[float, float]:
-        return time.process_time(), 0.0 if server_pid is None else process_cpu_s(server_pid)
+        if server is None:
+            return time.process_time(), 0.0
+        used = server.cpu_times()  # every thread's
+        return time.process_time(), used.user + used.system
 
     threads = len(senders)
     counts = [0] * threads

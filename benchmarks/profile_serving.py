@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import http.client
-import json
 import shutil
 import subprocess
 import sys
@@ -28,14 +27,19 @@ from pathlib import Path
 
 from benchmarks import maps
 from benchmarks.plan_clients import WARMUP_CALLS
-from benchmarks.report import ROOT
-from benchmarks.service_overhead import _SEARCHING, _plan_body, _send_map
+from benchmarks.service_overhead import (
+    _SEARCHING,
+    SCALING_CLIENTS,
+    ClientWindow,
+    _client_rate,
+    _plan_body,
+    _send_map,
+)
 from benchmarks.serving import ServeProcess
 
 __all__ = ["main"]
 
 RATE_HZ = 200
-CLIENTS = 4
 
 PARTS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("logs", ("logging/", "service/logs.py")),
@@ -60,16 +64,6 @@ def _part(frames: list[str]) -> str:
     return "other"
 
 
-def _load(transport: str, target: str, body: Path, seconds: float, pid: int) -> dict[str, float]:
-    command = [
-        sys.executable, "-m", "benchmarks.plan_clients", transport, target, str(body), str(CLIENTS),
-        f"{seconds:g}", str(pid),
-    ]  # fmt: skip
-    done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, check=True)
-    figures: dict[str, float] = json.loads(done.stdout.strip().splitlines()[-1])
-    return figures
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.profile_serving")
     parser.add_argument("--transport", choices=("http", "zenoh"), default="http")
@@ -88,9 +82,8 @@ def main(argv: list[str] | None = None) -> int:
             body = Path(scratch) / "plan.json"
             body.write_bytes(_plan_body(_send_map(connection, m), m))
             connection.close()
-            target = server.url if args.transport == "http" else server.endpoint
             pid = server.process.pid
-            _load(args.transport, target, body, 2.0, pid)  # warm: kernels, connections
+            _client_rate(args.transport, server, body, 2.0)  # warm: kernels, connections
             raw = Path(scratch) / "gil.txt"
             duration = int(args.seconds) + 10  # the clients' start-up and warm-up inside
             record = subprocess.Popen(
@@ -99,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
             )  # fmt: skip
             time.sleep(1.0)  # py-spy attached before the clients start
-            figures = _load(args.transport, target, body, args.seconds, pid)
+            window = _client_rate(args.transport, server, body, args.seconds)
             record.wait(timeout=duration + 60)
         finally:
             server.stop()
@@ -109,23 +102,21 @@ def main(argv: list[str] | None = None) -> int:
             frames = stack.split(";")
             thread = "event loop" if "_run_module_as_main" in frames[0] else "other threads"
             samples[(thread, _part(frames))] += int(count)
-    _print(args, figures, samples)
+    _print(args, window, samples)
     return 0
 
 
 def _print(
     args: argparse.Namespace,
-    figures: dict[str, float],
+    window: ClientWindow,
     samples: Counter[tuple[str, str]],
 ) -> None:
-    plans, seconds = figures["plans"], figures["seconds"]
     # py-spy sampled the whole client run: the plans of the window and of the warm-up.
-    seen = plans + CLIENTS * WARMUP_CALLS
+    seen = window.plans + SCALING_CLIENTS * WARMUP_CALLS
     total = sum(samples.values())
-    server_ms = 1e3 * figures["server_cpu_s"] / plans
     print(
-        f"{args.transport}, {args.workers} worker(s): {plans / seconds:.1f} plans/s; per plan "
-        f"{server_ms:.2f} ms of server CPU, {figures['search_ms'] / plans:.2f} ms search, "
+        f"{args.transport}, {args.workers} worker(s): {window.rate:.1f} plans/s; per plan "
+        f"{window.server_cpu_ms:.2f} ms of server CPU, {window.search_ms:.2f} ms search, "
         f"{1e3 * total / RATE_HZ / seen:.2f} ms with the GIL held "
         f"({total} samples at {RATE_HZ} Hz)"
     )

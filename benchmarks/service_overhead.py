@@ -604,6 +604,8 @@ SCALING_CLIENTS = 4
 class ClientWindow:
     """One window of :data:`SCALING_CLIENTS` client threads against one replica."""
 
+    plans: int
+    """Plans answered in the window."""
     rate: float
     """Plans/s answered."""
     server_cpu_ms: float
@@ -634,6 +636,7 @@ def _client_rate(
     plans, seconds = int(figures["plans"]), float(figures["seconds"])
     server_s, client_s = float(figures["server_cpu_s"]), float(figures["client_cpu_s"])
     return ClientWindow(
+        plans=plans,
         rate=plans / seconds,
         server_cpu_ms=1e3 * server_s / plans,
         client_cpu_ms=1e3 * client_s / plans,
@@ -641,6 +644,9 @@ def _client_rate(
         search_ms=float(figures["search_ms"]) / plans,
     )
 
+
+CPU_FIGURES = ("server_cpu_ms", "client_cpu_ms", "cores_busy", "search_ms")
+"""The :class:`ClientWindow` figures kept per round beside its rate."""
 
 ScalingRuns = dict[str, list[float]]
 """``"<transport> <workers>"`` and ``"calibration <processes>"``: one rate a round;
@@ -660,7 +666,7 @@ def _scaling_rounds(
                     server, body_file = replicas[workers]
                     window = _client_rate(transport, server, body_file, window_s)
                     runs.setdefault(f"{transport} {workers}", []).append(window.rate)
-                    for field in ("server_cpu_ms", "client_cpu_ms", "cores_busy", "search_ms"):
+                    for field in CPU_FIGURES:
                         key = f"{transport} {workers} {field}"
                         runs.setdefault(key, []).append(getattr(window, field))
             for processes in order:
@@ -702,9 +708,9 @@ def _scaling(section: Section, config: Config, m: maps.BenchMap) -> None:
         ],
     )  # fmt: skip
 
-    def both(transport: str, field: str, digits: int) -> str:
+    def both(transport: str, field: str) -> str:
         one, two = (stat(runs[f"{transport} {w} {field}"]).median for w in (1, 2))
-        return f"{one:.{digits}f} / {two:.{digits}f}"
+        return f"{one:.2f} / {two:.2f}"
 
     for transport in ("http", "zenoh"):
         one, two = runs[f"{transport} 1"], runs[f"{transport} 2"]
@@ -712,8 +718,8 @@ def _scaling(section: Section, config: Config, m: maps.BenchMap) -> None:
         clients = stat(runs[f"{transport} 1 client_cpu_ms"] + runs[f"{transport} 2 client_cpu_ms"])
         table.rows.append([
             transport, f"{stat(one).median:.0f}", f"{stat(two).median:.0f}",
-            fmt_ratio(scaling), fmt_ratio(calibration), both(transport, "server_cpu_ms", 2),
-            f"{clients.median:.2f}", both(transport, "cores_busy", 2),
+            fmt_ratio(scaling), fmt_ratio(calibration), both(transport, "server_cpu_ms"),
+            f"{clients.median:.2f}", both(transport, "cores_busy"),
         ])  # fmt: skip
         section.target(
             f"service.two-workers-{transport}",
@@ -726,7 +732,7 @@ def _scaling(section: Section, config: Config, m: maps.BenchMap) -> None:
         "Ratios are medians of per-round ratios (rounds alternate which replica goes "
         "first); the calibration is a compiled busy loop in 1 and 2 processes in the same "
         "rounds (`benchmarks/threads.py`). Server, clients and benchmark share the machine. "
-        "CPU is per plan answered in the window, the server's from its /proc entry (every "
+        "CPU is per plan answered in the window, the server's from psutil (every "
         "thread: event loop, zenoh, workers, kernels), the clients' from their own process; "
         "cores busy is both over the window. The clients read each answer's search_ms "
         "without parsing the rest, to leave the server as much of the machine as they can."
